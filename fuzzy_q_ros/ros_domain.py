@@ -1,0 +1,50 @@
+"""A private ROS 2 domain per run: loopback discovery and a ``ROS_DOMAIN_ID`` no other run on this host holds.
+
+A domain is held by an exclusive ``flock`` on ``$TMPDIR/fuzzy_q_ros_domain_<id>.lock`` for as long as the lease lives,
+so two test sessions, launchers or CI jobs on one machine never discover each other.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from fuzzy_q_ros.errors import FuzzyQError
+
+FIRST_DOMAIN = 1
+LAST_DOMAIN = 101
+
+
+@dataclass
+class DomainLease:
+    """A held domain id; ``env()`` gives the variables a process on it needs."""
+
+    domain_id: int
+    _fd: int
+
+    def env(self) -> dict[str, str]:
+        """Environment variables that put a ROS 2 process on this private, loopback-only domain."""
+        return {"ROS_DOMAIN_ID": str(self.domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+    def release(self) -> None:
+        """Give the domain back (closing the lock file drops the lock)."""
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+
+def reserve_domain(first: int = FIRST_DOMAIN, last: int = LAST_DOMAIN) -> DomainLease:
+    """Lock the lowest free domain id in ``[first, last]``; raise :class:`FuzzyQError` when all are taken."""
+    directory = Path(tempfile.gettempdir())
+    for domain_id in range(first, last + 1):
+        fd = os.open(directory / f"fuzzy_q_ros_domain_{domain_id}.lock", os.O_CREAT | os.O_RDWR, 0o600)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        return DomainLease(domain_id, fd)
+    raise FuzzyQError(f"every ROS_DOMAIN_ID from {first} to {last} is held by another fuzzy_q_ros run on this host")

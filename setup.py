@@ -1,0 +1,51 @@
+"""ament_python set-up of fuzzy_q_ros; the version comes from package.xml (the one source of truth)."""
+
+import xml.etree.ElementTree as ET
+from glob import glob
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+PACKAGE = "fuzzy_q_ros"
+HERE = Path(__file__).resolve().parent
+VERSION = ET.parse(HERE / "package.xml").getroot().findtext("version").strip()
+
+ROS_JAZZY = [
+    "ros-jazzy-rclpy[fastrtps]==7.1.6",
+    "ros-jazzy-std-msgs==5.3.6",
+    "ros-jazzy-sensor-msgs==5.3.6",
+    "ros-jazzy-geometry-msgs==5.3.6",
+    "ros-jazzy-diagnostic-msgs==5.3.6",
+    "ros-jazzy-visualization-msgs==5.3.6",
+    "ros-jazzy-rosgraph-msgs==2.0.3",
+]
+
+setup(
+    name=PACKAGE,
+    version=VERSION,
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "sim_node", "sim_node.*", "msg_tools", "msg_tools.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
+    ],
+    python_requires=">=3.10",
+    install_requires=["numpy>=1.26", "scipy>=1.11", "pybullet>=3.2.6", "rerun-sdk==0.41.*", "PyYAML>=6"],
+    extras_require={
+        "ros": ROS_JAZZY,
+        "test": ["pytest>=8", "hypothesis>=6.100", "ruff>=0.6", "tensorly>=0.9", "gymnasium>=1.0"],
+        "bench": ["matplotlib>=3.8", "tensorly>=0.9", "gymnasium>=1.0", "torch==2.13.0", "stable-baselines3>=2.3"],
+    },
+    zip_safe=True,
+    maintainer="fuzzy_q_ros developers",
+    maintainer_email="fuzzy-q-ros@example.org",
+    description="Fuzzy Q-learning with an HOSVD-compressed rule base for ROS 2 Jazzy robot navigation",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "fuzzy_q = fuzzy_q_ros.cli:main",
+        ],
+    },
+)

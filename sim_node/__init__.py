@@ -1,0 +1,1 @@
+"""The robot world on pybullet, its Gymnasium env and the simulator node."""
