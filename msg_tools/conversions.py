@@ -97,6 +97,8 @@ DIAGNOSTICS_QOS = QoSProfile(
 OUTCOMES = ("reset", "running", "goal", "collision", "timeout")
 EPISODE_OUTCOMES = ("goal", "collision", "timeout")
 _NS_PER_S = 1_000_000_000
+MAX_STAMP_NS = (2**31 - 1) * _NS_PER_S + _NS_PER_S - 1
+"""The last instant a ``builtin_interfaces/Time`` (int32 seconds) can hold, about 68 years after 0."""
 _ANGLE_TOLERANCE = 1e-4
 
 
@@ -106,9 +108,9 @@ def stamp_to_ns(stamp: Time) -> int:
 
 
 def ns_to_stamp(ns: int) -> Time:
-    """Integer nanoseconds ``>= 0`` as a ``builtin_interfaces/Time`` (exact); negative -> FuzzyQError."""
-    if ns < 0:
-        raise FuzzyQError(f"a stamp must be >= 0 ns, got {ns}")
+    """Integer nanoseconds in ``[0, MAX_STAMP_NS]`` as a ``builtin_interfaces/Time`` (exact); else FuzzyQError."""
+    if not 0 <= ns <= MAX_STAMP_NS:
+        raise FuzzyQError(f"a stamp must be in [0, {MAX_STAMP_NS}] ns (int32 seconds), got {ns}")
     sec, nanosec = divmod(int(ns), _NS_PER_S)
     return Time(sec=sec, nanosec=nanosec)
 
