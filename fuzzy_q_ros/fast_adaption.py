@@ -41,33 +41,10 @@ import numpy as np
 import scipy.linalg
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.hosvd import mode_product, multi_mode_product, unfold
 
 RANK_TOLERANCE = 1e-12
 """A Gram matrix whose smallest Cholesky pivot² is below this times its largest diagonal is called singular."""
-
-
-def mode_product(tensor: np.ndarray, matrix: np.ndarray, mode: int) -> np.ndarray:
-    """The n-mode product ``tensor ×_mode matrix``: ``matrix`` (P, tensor.shape[mode]) -> mode size P."""
-    return np.moveaxis(np.tensordot(matrix, tensor, axes=(1, mode)), 0, mode)
-
-
-def unfold(tensor: np.ndarray, mode: int) -> np.ndarray:
-    """The mode-n unfolding: shape ``(tensor.shape[mode], product of the other sizes)``, other modes in order."""
-    return np.moveaxis(tensor, mode, 0).reshape(tensor.shape[mode], -1)
-
-
-def fold(matrix: np.ndarray, mode: int, shape: Sequence[int]) -> np.ndarray:
-    """Inverse of :func:`unfold`: a ``(shape[mode], -1)`` matrix back to a tensor of ``shape``."""
-    moved = [shape[mode], *(size for k, size in enumerate(shape) if k != mode)]
-    return np.moveaxis(matrix.reshape(moved), 0, mode)
-
-
-def reconstruct(core: np.ndarray, bases: Sequence[np.ndarray]) -> np.ndarray:
-    """``core ×_1 bases[0] ×_2 … ×_N bases[N-1]`` (eq. 8 before contraction with the membership vectors)."""
-    tensor = core
-    for mode, basis in enumerate(bases):
-        tensor = mode_product(tensor, basis, mode)
-    return tensor
 
 
 def orthonormalise(core: np.ndarray, bases: Sequence[np.ndarray]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
@@ -162,7 +139,7 @@ class Adaption:
 
     def to_tensor(self) -> np.ndarray:
         """The extended consequent tensor ``Ê`` of shape ``(J_1, …, J_n + I', …, J_N)``."""
-        return reconstruct(self.core, self.bases)
+        return multi_mode_product(self.core, self.bases)
 
 
 @dataclass
