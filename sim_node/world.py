@@ -1,0 +1,491 @@
+"""The navigation world of paper §3.3 on pybullet (DIRECT mode): an omnidirectional robot among obstacles.
+
+The robot is a vertical cylinder with idealistic dynamics: the commanded planar velocity ``(vx, vy)`` in the robot
+frame *is* its velocity (clamped to ``max_speed`` in norm) and the yaw rate is integrated into its heading. It is
+moved kinematically (``resetBasePositionAndOrientation``), no dynamics are simulated. Its observation is a set of
+direction–distance vectors: ``K`` ray casts (``rayTestBatch``) at fixed robot-frame angles ``-pi + 2 pi i / K`` from
+the robot centre, and the goal point as a bearing and a distance in the robot frame.
+
+One step over ``control_period`` seconds:
+
+1. the velocity is clamped, rotated into the world frame with the heading at the start of the step and integrated
+   (explicit Euler) into the displacement ``d``;
+2. collision: the swept path ``p0 -> p0 + d`` is sampled every ``sweep_spacing`` metres at most, and at each sample
+   the robot's cylinder is tested against the bodies that overlap the swept AABB (pybullet broadphase
+   ``getOverlappingObjects``, then exact ``getClosestPoints``). With a 0.2 m robot and 0.1 m spacing an obstacle
+   corner can reach at most 6 mm into the swept disc between two samples undetected; a whole obstacle (≥ 0.3 m
+   across) can never be jumped. On collision the robot stops at the last collision-free sample;
+3. goal: reached when the (collision-free part of the) path passes within ``goal_radius`` of the goal point
+   (so a fast robot cannot step over it). A collision on the same step wins;
+4. reward (all weights from ``WorldConfig``): ``reward_goal`` on reaching the goal, ``reward_collision`` on a
+   collision, otherwise the shaping term ``progress_weight * (d_before - d_after) - step_cost`` with ``d`` the
+   distance to the goal (so the timeout step is shaped too). Set both weights to 0 for the paper's pure
+   reinforcement signal;
+5. goal and collision terminate the episode; reaching ``step_limit`` steps truncates it (outcome ``"timeout"``).
+
+Ranges: an :class:`Observation` holds the measured distance clipped to ``[0, ray_range]`` and a boolean ``hits``
+mask (False: no return within range, the distance is then ``ray_range``); :attr:`Observation.scan_ranges` gives the
+REP 117 form (``+inf`` for no return) that ``/scan`` carries. Optional Gaussian range noise (``ray_noise_std``)
+applies to returns only and comes from the episode's seeded generator.
+
+Determinism: ``reset(seed)`` draws the layout, start, goal and every noise sample from
+``numpy.random.default_rng(seed)``, so the same seed and the same commands give the same episode bit for bit.
+Several worlds can live in one process: each owns its pybullet client and passes its ``physicsClientId`` to every
+call.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import NamedTuple
+
+import numpy as np
+
+from fuzzy_q_ros.errors import FuzzyQError
+from sim_node.layouts import LAYOUT_NAMES, Layout, episode_layout
+
+TWO_PI = 2.0 * math.pi
+OBSTACLE_HEIGHT = 1.0
+RAY_HEIGHT = 0.5
+ROBOT_HEIGHT = 0.4
+WALL_THICKNESS = 0.2
+PARKING_DEPTH = -100.0
+OUTCOMES = ("running", "goal", "collision", "timeout")
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Every setting of the world; validated on construction (FuzzyQError naming the field).
+
+    Attributes
+    ----------
+    arena_size : inner side length of the square walled arena (m).
+    layout : ``random`` (``obstacle_count`` obstacles redrawn every episode), ``cluttered`` (14 smaller random
+        obstacles, 0.3-0.45 m, redrawn every episode), ``corridor`` (two fixed walls forming a corridor) or
+        ``empty``. Start and goal are drawn from the episode seed in every layout.
+    obstacle_count : number of obstacles in the ``random`` layout.
+    obstacle_size_min, obstacle_size_max : range of a cylinder's radius and of a box's half side lengths (m).
+    box_fraction : probability that a random obstacle is a box rather than a cylinder.
+    min_gap : least distance between the bounding circles of two obstacles and between an obstacle's bounding
+        circle and a wall (m); larger than the robot's diameter, so every layout leaves the start and goal connected.
+    clearance : least free distance between the robot's disc at the start or at the goal and any obstacle or wall (m).
+    min_start_goal_distance : least distance between the start and the goal (m).
+    random_start_yaw : draw the start heading uniformly in [-pi, pi) (else 0).
+    robot_radius : radius of the robot's cylinder (m).
+    control_period : duration of one step (s).
+    max_speed : largest planar speed (m/s); faster commands are scaled down to it, keeping their direction.
+    max_yaw_rate : largest yaw rate magnitude (rad/s); larger ones are clipped.
+    goal_radius : the goal is reached within this distance of the goal point (m).
+    step_limit : steps after which the episode is truncated (outcome ``timeout``).
+    num_rays : number ``K`` of direction–distance rays.
+    ray_range : largest distance a ray measures (m).
+    ray_noise_std : standard deviation of the Gaussian noise added to the ray returns (m); 0 for none.
+    reward_goal : reward of the step that reaches the goal.
+    reward_collision : reward of the step that collides.
+    progress_weight : weight of the progress towards the goal (m) in the shaping reward of the other steps.
+    step_cost : constant subtracted from the shaping reward of every other step.
+    sweep_spacing : largest distance between two collision tests along a step's path (m).
+    seed : seed of the sequence of episode seeds used when ``reset()`` is called without one.
+    """
+
+    arena_size: float = 8.0
+    layout: str = "random"
+    obstacle_count: int = 6
+    obstacle_size_min: float = 0.3
+    obstacle_size_max: float = 0.7
+    box_fraction: float = 0.5
+    min_gap: float = 0.5
+    clearance: float = 0.3
+    min_start_goal_distance: float = 3.0
+    random_start_yaw: bool = True
+    robot_radius: float = 0.2
+    control_period: float = 0.1
+    max_speed: float = 2.5
+    max_yaw_rate: float = math.pi
+    goal_radius: float = 0.3
+    step_limit: int = 200
+    num_rays: int = 16
+    ray_range: float = 4.0
+    ray_noise_std: float = 0.0
+    reward_goal: float = 1.0
+    reward_collision: float = -1.0
+    progress_weight: float = 0.1
+    step_cost: float = 0.002
+    sweep_spacing: float = 0.1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for field in fields(self):
+            _check_type(field.name, getattr(self, field.name), field.type)
+        positive = ("arena_size", "robot_radius", "control_period", "max_speed", "goal_radius", "ray_range",
+                    "obstacle_size_min", "sweep_spacing", "step_limit", "num_rays")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise FuzzyQError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("obstacle_count", "clearance", "min_start_goal_distance", "max_yaw_rate", "ray_noise_std"):
+            if not getattr(self, name) >= 0:
+                raise FuzzyQError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.layout not in LAYOUT_NAMES:
+            raise FuzzyQError(f"layout must be one of {LAYOUT_NAMES}, got {self.layout!r}")
+        if self.obstacle_size_max < self.obstacle_size_min:
+            raise FuzzyQError(
+                f"obstacle_size_max ({self.obstacle_size_max}) must be >= obstacle_size_min ({self.obstacle_size_min})"
+            )
+        if not 0.0 <= self.box_fraction <= 1.0:
+            raise FuzzyQError(f"box_fraction must be in [0, 1], got {self.box_fraction!r}")
+        if self.min_gap <= 2.0 * self.robot_radius:
+            raise FuzzyQError(
+                f"min_gap ({self.min_gap}) must exceed the robot's diameter ({2.0 * self.robot_radius}) "
+                "so that obstacles never wall off the start or the goal"
+            )
+        if self.sweep_spacing > self.robot_radius:
+            raise FuzzyQError(f"sweep_spacing ({self.sweep_spacing}) must be <= robot_radius ({self.robot_radius})")
+        reachable = self.arena_size - 2.0 * (self.robot_radius + self.clearance)
+        if reachable <= 0 or self.min_start_goal_distance > reachable * math.sqrt(2.0):
+            raise FuzzyQError(
+                f"min_start_goal_distance ({self.min_start_goal_distance}) does not fit in an arena of "
+                f"{self.arena_size} m with robot_radius + clearance = {self.robot_radius + self.clearance} m"
+            )
+
+    @property
+    def ray_angles(self) -> np.ndarray:
+        """Robot-frame ray angles ``-pi + 2 pi i / K``, shape (K,)."""
+        return -math.pi + TWO_PI * np.arange(self.num_rays) / self.num_rays
+
+    @property
+    def arena_diagonal(self) -> float:
+        """Length of the arena's diagonal (m): the largest goal distance."""
+        return self.arena_size * math.sqrt(2.0)
+
+
+def _check_type(name: str, value: object, annotation: str) -> None:
+    """Raise FuzzyQError unless ``value`` suits the field's annotation (ints accepted for floats, not bools)."""
+    if annotation == "float":
+        ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    elif annotation == "int":
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif annotation == "bool":
+        ok = isinstance(value, bool)
+    else:
+        ok = isinstance(value, str)
+    if not ok:
+        raise FuzzyQError(f"{name} must be a finite {annotation}, got {value!r}")
+
+
+class Observation(NamedTuple):
+    """What the robot senses after a reset or a step.
+
+    Attributes
+    ----------
+    ranges : (K,) float64, distance along each ray to the first obstacle or wall, clipped to ``[0, ray_range]``
+        (``ray_range`` where there is no return).
+    hits : (K,) bool, True where the ray returned within ``ray_range``.
+    angles : (K,) float64, robot-frame ray angles (rad), ``-pi + 2 pi i / K``.
+    goal_bearing : direction of the goal point in the robot frame (rad, in [-pi, pi)).
+    goal_distance : distance from the robot centre to the goal point (m).
+    pose : (3,) float64, robot ``(x, y, yaw)`` in the world frame (m, m, rad).
+    """
+
+    ranges: np.ndarray
+    hits: np.ndarray
+    angles: np.ndarray
+    goal_bearing: float
+    goal_distance: float
+    pose: np.ndarray
+
+    @property
+    def scan_ranges(self) -> np.ndarray:
+        """(K,) ranges in the REP 117 form of ``/scan``: ``+inf`` where there is no return."""
+        return np.where(self.hits, self.ranges, np.inf)
+
+
+def wrap_angle(angle: float) -> float:
+    """The angle wrapped into [-pi, pi)."""
+    return (angle + math.pi) % TWO_PI - math.pi
+
+
+class World:
+    """One navigation world: a pybullet DIRECT client holding the walls, the obstacles and the robot.
+
+    Parameters
+    ----------
+    config : the world's settings.
+    layout : an explicit layout replacing ``config.layout`` (its arena size must equal ``config.arena_size``); its
+        start and goal, when given, are used at every reset, else they are drawn from the episode seed.
+    """
+
+    def __init__(self, config: WorldConfig | None = None, layout: Layout | None = None) -> None:
+        import pybullet
+
+        self.config = config = config or WorldConfig()
+        if layout is not None and layout.arena_size != config.arena_size:
+            raise FuzzyQError(
+                f"layout arena_size {layout.arena_size} differs from config.arena_size {config.arena_size}"
+            )
+        self._fixed = layout
+        self._pb = pybullet
+        self._client = pybullet.connect(pybullet.DIRECT)
+        self._seeds = np.random.default_rng(config.seed)
+        self._angles = config.ray_angles
+        self._angles.setflags(write=False)
+        self._from = np.zeros((config.num_rays, 3))
+        self._to = np.zeros((config.num_rays, 3))
+        self._from[:, 2] = self._to[:, 2] = RAY_HEIGHT
+        self._ray_yaw = math.nan
+        self._ray_dx = self._ray_dy = self._angles
+        self._robot_shape = self._shape("cylinder", (config.robot_radius, config.robot_radius), ROBOT_HEIGHT)
+        self._robot = pybullet.createMultiBody(
+            0.0, self._robot_shape, basePosition=(0.0, 0.0, RAY_HEIGHT), physicsClientId=self._client
+        )
+        pybullet.setCollisionFilterGroupMask(self._robot, -1, 0, 0, physicsClientId=self._client)
+        self._build_walls()
+        self._unit_shapes = {kind: self._shape(kind, (1.0, 1.0), OBSTACLE_HEIGHT) for kind in ("cylinder", "box")}
+        self._pool: dict[str, list[int]] = {"cylinder": [], "box": []}
+        self._built_obstacles: tuple | None = None
+        self.layout: Layout | None = None
+        self.episode = -1
+        self.episode_seed: int | None = None
+        self.step_index = 0
+        self._done = True
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect the pybullet client (idempotent)."""
+        if self._client is not None:
+            self._pb.disconnect(physicsClientId=self._client)
+            self._client = None
+
+    @property
+    def position(self) -> tuple[float, float]:
+        """Robot centre ``(x, y)`` in the world frame (m)."""
+        return self._x, self._y
+
+    @property
+    def yaw(self) -> float:
+        """Robot heading in the world frame (rad)."""
+        return self._yaw
+
+    @property
+    def goal(self) -> tuple[float, float]:
+        """Goal point ``(x, y)`` in the world frame (m)."""
+        return self._gx, self._gy
+
+    def reset(self, seed: int | None = None) -> Observation:
+        """Start a new episode drawn from ``seed`` (or the next seed of ``config.seed``'s sequence).
+
+        Returns the first observation.
+        """
+        if seed is None:
+            seed = int(self._seeds.integers(2**63 - 1))
+        elif isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise FuzzyQError(f"seed must be a non-negative int, got {seed!r}")
+        self._require_open()
+        self._rng = np.random.default_rng(int(seed))
+        self.layout = episode_layout(self.config, self._rng, self._fixed)
+        self._build_obstacles(self.layout.obstacles)
+        self._x, self._y, self._yaw = self.layout.start
+        self._gx, self._gy = self.layout.goal
+        self._move_robot()
+        self.episode += 1
+        self.episode_seed = int(seed)
+        self.step_index = 0
+        self._done = False
+        return self._observe()
+
+    def step(self, velocity: object) -> tuple[Observation, float, bool, bool, dict]:
+        """Apply ``velocity`` = ``(vx, vy)`` or ``(vx, vy, wz)`` (robot frame, m/s and rad/s) for one control period.
+
+        Returns ``(observation, reward, terminated, truncated, info)``; ``info`` holds ``outcome`` (``running``,
+        ``goal``, ``collision`` or ``timeout``), ``position`` and ``goal`` (world ``(x, y)``), ``yaw``, ``step``
+        (index within the episode), ``episode`` and ``clamped`` (the command exceeded a limit).
+        """
+        if self._done:
+            raise FuzzyQError("the episode is over (or never started): call reset() before step()")
+        vx, vy, wz = _velocity(velocity)
+        cfg = self.config
+        clamped = False
+        speed = math.hypot(vx, vy)
+        if speed > cfg.max_speed:
+            vx, vy, clamped = vx * cfg.max_speed / speed, vy * cfg.max_speed / speed, True
+        if abs(wz) > cfg.max_yaw_rate:
+            wz, clamped = math.copysign(cfg.max_yaw_rate, wz), True
+        dt = cfg.control_period
+        c, s = math.cos(self._yaw), math.sin(self._yaw)
+        dx, dy = (c * vx - s * vy) * dt, (s * vx + c * vy) * dt
+        x0, y0 = self._x, self._y
+        before = math.hypot(self._gx - x0, self._gy - y0)
+        fraction = self._free_fraction(x0, y0, dx, dy)
+        collided = fraction < 1.0
+        self._x, self._y = x0 + fraction * dx, y0 + fraction * dy
+        self._yaw = wrap_angle(self._yaw + wz * dt * fraction)
+        self._move_robot()
+        self.step_index += 1
+        if collided:
+            outcome, reward = "collision", cfg.reward_collision
+        elif _segment_distance((x0, y0), dx, dy, (self._gx, self._gy)) <= cfg.goal_radius:
+            outcome, reward = "goal", cfg.reward_goal
+        else:
+            after = math.hypot(self._gx - self._x, self._gy - self._y)
+            reward = cfg.progress_weight * (before - after) - cfg.step_cost
+            outcome = "timeout" if self.step_index >= cfg.step_limit else "running"
+        terminated = outcome in ("goal", "collision")
+        truncated = outcome == "timeout"
+        self._done = terminated or truncated
+        info = {
+            "outcome": outcome,
+            "position": (self._x, self._y),
+            "yaw": self._yaw,
+            "goal": (self._gx, self._gy),
+            "step": self.step_index,
+            "episode": self.episode,
+            "clamped": clamped,
+        }
+        return self._observe(), float(reward), terminated, truncated, info
+
+    def observe(self) -> Observation:
+        """The observation at the current pose (no step)."""
+        self._require_open()
+        return self._observe()
+
+    def _observe(self) -> Observation:
+        cfg = self.config
+        x, y = self._x, self._y
+        if self._yaw != self._ray_yaw:
+            world_angles = self._angles + self._yaw
+            self._ray_dx, self._ray_dy = cfg.ray_range * np.cos(world_angles), cfg.ray_range * np.sin(world_angles)
+            self._ray_yaw = self._yaw
+        self._from[:, 0] = x
+        self._from[:, 1] = y
+        np.add(self._ray_dx, x, out=self._to[:, 0])
+        np.add(self._ray_dy, y, out=self._to[:, 1])
+        results = self._pb.rayTestBatch(self._from, self._to, physicsClientId=self._client)
+        hits = np.array([r[0] for r in results]) >= 0
+        ranges = np.array([r[2] for r in results]) * cfg.ray_range
+        if cfg.ray_noise_std > 0.0:
+            ranges += self._rng.normal(0.0, cfg.ray_noise_std, cfg.num_rays) * hits
+            np.clip(ranges, 0.0, cfg.ray_range, out=ranges)
+        gx, gy = self._gx - x, self._gy - y
+        return Observation(
+            ranges,
+            hits,
+            self._angles,
+            wrap_angle(math.atan2(gy, gx) - self._yaw),
+            math.hypot(gx, gy),
+            np.array((x, y, self._yaw)),
+        )
+
+    def _free_fraction(self, x0: float, y0: float, dx: float, dy: float) -> float:
+        """Fraction of the displacement the robot travels before its first collision along the path (1.0: none)."""
+        r = self.config.robot_radius + 0.01
+        pb, client = self._pb, self._client
+        low = (min(x0, x0 + dx) - r, min(y0, y0 + dy) - r, RAY_HEIGHT - ROBOT_HEIGHT / 2.0)
+        high = (max(x0, x0 + dx) + r, max(y0, y0 + dy) + r, RAY_HEIGHT + ROBOT_HEIGHT / 2.0)
+        overlapping = pb.getOverlappingObjects(low, high, physicsClientId=client)
+        if not overlapping:
+            return 1.0
+        bodies = [body for body, _ in overlapping if body != self._robot]
+        if not bodies:
+            return 1.0
+        samples = max(1, math.ceil(math.hypot(dx, dy) / self.config.sweep_spacing))
+        for i in range(1, samples + 1):
+            t = i / samples
+            where = (x0 + t * dx, y0 + t * dy, RAY_HEIGHT)
+            for body in bodies:
+                points = pb.getClosestPoints(
+                    -1, body, 0.0, collisionShapeA=self._robot_shape, collisionShapePositionA=where,
+                    physicsClientId=client,
+                )
+                if any(point[8] <= 0.0 for point in points):
+                    return (i - 1) / samples
+        return 1.0
+
+    def _move_robot(self) -> None:
+        orientation = self._pb.getQuaternionFromEuler((0.0, 0.0, self._yaw))
+        self._pb.resetBasePositionAndOrientation(
+            self._robot, (self._x, self._y, RAY_HEIGHT), orientation, physicsClientId=self._client
+        )
+
+    def _shape(self, kind: str, half_extents: tuple[float, float], height: float) -> int:
+        pb = self._pb
+        if kind == "cylinder":
+            return pb.createCollisionShape(
+                pb.GEOM_CYLINDER, radius=half_extents[0], height=height, physicsClientId=self._client
+            )
+        return pb.createCollisionShape(
+            pb.GEOM_BOX, halfExtents=(*half_extents, height / 2.0), physicsClientId=self._client
+        )
+
+    def _add_static(self, shape: int, x: float, y: float, yaw: float) -> int:
+        pb = self._pb
+        return pb.createMultiBody(
+            0.0, shape, basePosition=(x, y, OBSTACLE_HEIGHT / 2.0),
+            baseOrientation=pb.getQuaternionFromEuler((0.0, 0.0, yaw)), physicsClientId=self._client,
+        )
+
+    def _build_walls(self) -> None:
+        half = self.config.arena_size / 2.0
+        t = WALL_THICKNESS / 2.0
+        shape = self._shape("box", (half + WALL_THICKNESS, t), OBSTACLE_HEIGHT)
+        for x, y, yaw in ((0.0, half + t, 0.0), (0.0, -half - t, 0.0), (half + t, 0.0, math.pi / 2.0),
+                          (-half - t, 0.0, math.pi / 2.0)):
+            self._add_static(shape, x, y, yaw)
+
+    def _build_obstacles(self, obstacles: tuple) -> None:
+        """Place the episode's obstacles, reusing a pool of unit-size bodies.
+
+        Creating a pybullet body costs about 0.3 ms and grows with the body count, so each obstacle is a pooled
+        unit cylinder (radius 1) or unit box (half sides 1) rescaled in x and y to its size with pybullet's
+        ``unsupportedChangeScaling`` (exact for rays and closest points, as ``test_world.py`` checks against
+        analytic distances); bodies not used in this episode are parked far below the arena.
+        """
+        if obstacles == self._built_obstacles:
+            return
+        pb, client = self._pb, self._client
+        used = {"cylinder": 0, "box": 0}
+        for o in obstacles:
+            pool = self._pool[o.kind]
+            if used[o.kind] == len(pool):
+                pool.append(self._add_static(self._unit_shapes[o.kind], 0.0, 0.0, 0.0))
+            body = pool[used[o.kind]]
+            used[o.kind] += 1
+            pb.unsupportedChangeScaling(body, (*o.half_extents, 1.0), physicsClientId=client)
+            pb.resetBasePositionAndOrientation(
+                body, (o.x, o.y, OBSTACLE_HEIGHT / 2.0), pb.getQuaternionFromEuler((0.0, 0.0, o.yaw)),
+                physicsClientId=client,
+            )
+        for kind, pool in self._pool.items():
+            for i, body in enumerate(pool[used[kind]:]):
+                pb.resetBasePositionAndOrientation(body, (0.0, 0.0, PARKING_DEPTH - 3.0 * i), (0.0, 0.0, 0.0, 1.0),
+                                                   physicsClientId=client)
+        self._built_obstacles = obstacles
+
+    def _require_open(self) -> None:
+        if self._client is None:
+            raise FuzzyQError("this World is closed")
+
+
+def _velocity(velocity: object) -> tuple[float, float, float]:
+    """``(vx, vy, wz)`` from a 2- or 3-sequence of finite numbers; FuzzyQError otherwise."""
+    try:
+        values = [float(v) for v in velocity]
+    except (TypeError, ValueError) as error:
+        raise FuzzyQError(f"velocity must be a sequence of 2 or 3 numbers (vx, vy[, wz]), got {velocity!r}") from error
+    if len(values) not in (2, 3):
+        raise FuzzyQError(f"velocity must have 2 or 3 components (vx, vy[, wz]), got {len(values)}")
+    if not all(map(math.isfinite, values)):
+        raise FuzzyQError(f"velocity must be finite, got {values}")
+    return values[0], values[1], values[2] if len(values) == 3 else 0.0
+
+
+def _segment_distance(start: tuple[float, float], dx: float, dy: float, point: tuple[float, float]) -> float:
+    """Distance from ``point`` to the segment from ``start`` to ``start + (dx, dy)``."""
+    (x0, y0), (px, py) = start, point
+    length2 = dx * dx + dy * dy
+    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((px - x0) * dx + (py - y0) * dy) / length2))
+    return math.hypot(px - x0 - t * dx, py - y0 - t * dy)
