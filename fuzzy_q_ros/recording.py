@@ -1,0 +1,229 @@
+"""Rerun logging of a training run from plain numpy / Python data (no ROS): the monitor node's back end.
+
+Two timelines: ``sim_time`` (a duration, the step's stamp in exact nanoseconds) and ``episode`` (a sequence).
+Entity paths (stable; the end-to-end test and README refer to them):
+
+- ``episode/return``, ``episode/length``, ``episode/epsilon`` and ``rates/success``, ``rates/collision``,
+  ``rates/timeout`` (rolling, from the learner): :class:`rerun.Scalars`, one point per finished episode;
+- ``singular_values/latest/mode<k>``: :class:`rerun.BarChart` of the latest singular values of mode k (paper
+  §3.1, Method 1); ``singular_values/history/mode<k>``: :class:`rerun.Scalars`, one series per singular value;
+- ``reduction/error_bound`` (paper Remark 2) and ``reduction/compression`` (stored_full / stored_reduced);
+- ``arena/walls`` (static), ``arena/obstacles/cylinders``, ``arena/obstacles/boxes``, ``arena/goal`` (logged at
+  each episode's reset on ``sim_time``, so scrubbing back shows that episode's scene); ``arena/robot``,
+  ``arena/robot/heading``, ``arena/robot/goal_direction``, ``arena/trail``, ``arena/rays`` (at the steps the
+  monitor picks, every ``arena_every_n_steps``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from fuzzy_q_ros.errors import FuzzyQError
+
+APPLICATION_ID = "fuzzy_q_ros"
+SIM_TIME = "sim_time"
+EPISODE = "episode"
+_CIRCLE = np.stack([np.cos(np.linspace(0, 2 * np.pi, 33)), np.sin(np.linspace(0, 2 * np.pi, 33))], axis=1)
+_COLORS = {
+    "walls": (90, 90, 90),
+    "obstacles": (150, 150, 165),
+    "goal": (40, 200, 60),
+    "robot": (40, 110, 230),
+    "trail": (40, 110, 230, 140),
+    "hit": (230, 80, 40),
+    "miss": (200, 200, 200, 90),
+}
+
+
+def blueprint(modes: int = 0) -> rrb.Blueprint:
+    """The views the recording opens on: the 2-D arena, episode return and rolling rates over episodes, and the
+    singular values per mode (latest as bar charts, ``modes`` of them once known, and their history)."""
+    bars = [rrb.BarChartView(origin=f"singular_values/latest/mode{k}", name=f"σ mode {k}") for k in range(modes)]
+    if not bars:
+        bars = [rrb.BarChartView(origin="singular_values/latest", name="singular values (latest)")]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial2DView(origin="arena", name="arena"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="episode/return", name="episode return"),
+                rrb.TimeSeriesView(origin="rates", name="rolling success / collision / timeout"),
+                rrb.Horizontal(*bars),
+                rrb.TimeSeriesView(origin="singular_values/history", name="singular values (history)"),
+            ),
+            column_shares=[1, 1],
+        ),
+        collapse_panels=True,
+    )
+
+
+def _box_outlines(boxes: np.ndarray) -> np.ndarray:
+    """(m, 5) boxes ``x, y, half_x, half_y, yaw`` -> (m, 5, 2) closed rectangle outlines in the world frame."""
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]], dtype=np.float64)
+    local = corners[None, :, :] * boxes[:, None, 2:4]
+    c, s = np.cos(boxes[:, 4])[:, None], np.sin(boxes[:, 4])[:, None]
+    x = boxes[:, None, 0] + c * local[..., 0] - s * local[..., 1]
+    y = boxes[:, None, 1] + s * local[..., 0] + c * local[..., 1]
+    return np.stack([x, y], axis=-1)
+
+
+def ray_segments(x: float, y: float, yaw: float, angles: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+    """(K, 2, 2) world-frame segments from the robot centre along each beam (robot-frame ``angles`` rad, K) to
+    ``ranges`` m."""
+    heading = yaw + angles
+    ends = np.stack([x + ranges * np.cos(heading), y + ranges * np.sin(heading)], axis=1)
+    starts = np.broadcast_to(np.array([x, y]), ends.shape)
+    return np.stack([starts, ends], axis=1)
+
+
+class Recording:
+    """A rerun recording of one run: a ``.rrd`` file and/or a live gRPC server (bound to 127.0.0.1) with an
+    optional web viewer. All methods take plain numbers and arrays; none blocks on I/O (rerun batches and writes
+    on its own thread)."""
+
+    def __init__(
+        self,
+        recording_path: Path | str | None,
+        *,
+        serve: bool = False,
+        grpc_port: int = 9876,
+        web_port: int = 9090,
+        robot_radius: float = 0.2,
+        application_id: str = APPLICATION_ID,
+    ) -> None:
+        if recording_path is None and not serve:
+            raise FuzzyQError("a recording needs a recording_path, a live server, or both")
+        if not (math.isfinite(robot_radius) and robot_radius > 0):
+            raise FuzzyQError(f"robot_radius must be > 0, got {robot_radius}")
+        self.robot_radius = float(robot_radius)
+        self.stream = rr.RecordingStream(application_id)
+        sinks = []
+        if recording_path is not None:
+            path = Path(recording_path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            sinks.append(rr.FileSink(path))
+        if serve:
+            server = rr.GrpcServerSink(bind_ip="127.0.0.1", port=grpc_port)
+            sinks.append(server)
+        self.stream.set_sinks(*sinks, default_blueprint=blueprint())
+        if serve:
+            rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=server.uri)
+        self.modes = 0
+        self.trail: list[tuple[int, float, float]] = []
+
+    def _time(self, stamp_ns: int, episode: int | None = None) -> None:
+        self.stream.set_time(SIM_TIME, duration=np.timedelta64(int(stamp_ns), "ns"))
+        if episode is not None:
+            self.stream.set_time(EPISODE, sequence=int(episode))
+
+    def log_episode(
+        self,
+        stamp_ns: int,
+        *,
+        episode: int,
+        outcome: str,
+        episode_return: float,
+        length: int,
+        success_rate: float,
+        collision_rate: float,
+        timeout_rate: float,
+        epsilon: float,
+    ) -> None:
+        """One finished episode: its return and length, the learner's rolling rates and exploration rate
+        (``outcome`` as a text log entry)."""
+        self._time(stamp_ns, episode)
+        log = self.stream.log
+        log("episode/return", rr.Scalars(episode_return))
+        log("episode/outcome", rr.TextLog(outcome))
+        log("episode/length", rr.Scalars(length))
+        log("episode/epsilon", rr.Scalars(epsilon))
+        log("rates/success", rr.Scalars(success_rate))
+        log("rates/collision", rr.Scalars(collision_rate))
+        log("rates/timeout", rr.Scalars(timeout_rate))
+
+    def log_singular_values(self, stamp_ns: int, modes: Sequence[np.ndarray], episode: int | None = None) -> None:
+        """Singular values of every mode (a list of (r_k,) arrays): latest as bar charts, history as series."""
+        self._time(stamp_ns, episode)
+        if len(modes) != self.modes:
+            self.modes = len(modes)
+            self.stream.send_blueprint(blueprint(self.modes))
+        for k, values in enumerate(modes):
+            self.stream.log(f"singular_values/latest/mode{k}", rr.BarChart(np.asarray(values, dtype=np.float64)))
+            self.stream.log(f"singular_values/history/mode{k}", rr.Scalars(np.asarray(values, dtype=np.float64)))
+
+    def log_reduction(
+        self, stamp_ns: int, *, error_bound: float, stored_full: int, stored_reduced: int, episode: int | None = None
+    ) -> None:
+        """One HOSVD reduction: the error bound (paper Remark 2) and the compression ratio of stored parameters."""
+        self._time(stamp_ns, episode)
+        self.stream.log("reduction/error_bound", rr.Scalars(error_bound))
+        self.stream.log("reduction/compression", rr.Scalars(stored_full / max(stored_reduced, 1)))
+
+    def log_arena(
+        self,
+        stamp_ns: int,
+        *,
+        cylinders: np.ndarray,
+        boxes: np.ndarray,
+        walls: np.ndarray,
+        goal: np.ndarray,
+        goal_radius: float,
+    ) -> None:
+        """One episode's scene (world frame, m): cylinders (n, 3) ``x, y, r``; boxes and walls (m, 5) ``x, y,
+        half_x, half_y, yaw``; goal (2,). Starts a new robot trail."""
+        self._time(stamp_ns)
+        self.trail = [point for point in self.trail if point[0] >= stamp_ns]
+        log = self.stream.log
+        log("arena/walls", rr.LineStrips2D(_box_outlines(walls), colors=_COLORS["walls"], radii=0.03), static=True)
+        circles = cylinders[:, None, :2] + cylinders[:, None, 2:3] * _CIRCLE[None]
+        log("arena/obstacles/cylinders", rr.LineStrips2D(circles, colors=_COLORS["obstacles"], radii=0.02))
+        log("arena/obstacles/boxes", rr.LineStrips2D(_box_outlines(boxes), colors=_COLORS["obstacles"], radii=0.02))
+        log("arena/goal", rr.Points2D([goal], radii=goal_radius, colors=_COLORS["goal"]))
+
+    def add_trail_point(self, stamp_ns: int, x: float, y: float) -> None:
+        """Extend the robot trail of the current episode (drawn at the next :meth:`log_robot`)."""
+        self.trail.append((stamp_ns, x, y))
+
+    def log_robot(
+        self,
+        stamp_ns: int,
+        *,
+        x: float,
+        y: float,
+        yaw: float,
+        angles: np.ndarray | None = None,
+        ranges: np.ndarray | None = None,
+        valid: np.ndarray | None = None,
+        goal_bearing: float | None = None,
+    ) -> None:
+        """The robot pose (world frame), the trail since the episode's reset, the rays when given (robot-frame
+        ``angles`` (K,) rad, decoded ``ranges`` (K,) m, ``valid`` (K,) bool: a return, drawn red) and the goal
+        direction when given (robot-frame bearing, rad)."""
+        self._time(stamp_ns)
+        log = self.stream.log
+        log("arena/robot", rr.Points2D([[x, y]], radii=self.robot_radius, colors=_COLORS["robot"]))
+        tip = [x + 1.5 * self.robot_radius * math.cos(yaw), y + 1.5 * self.robot_radius * math.sin(yaw)]
+        log("arena/robot/heading", rr.LineStrips2D([[[x, y], tip]], colors=(255, 255, 255), radii=0.02))
+        if len(self.trail) > 1:
+            points = np.array([point[1:] for point in self.trail])
+            log("arena/trail", rr.LineStrips2D([points], colors=_COLORS["trail"], radii=0.02))
+        if angles is not None and ranges is not None and valid is not None:
+            colors = np.where(valid[:, None], np.array([_COLORS["hit"] + (255,)]), np.array([_COLORS["miss"]]))
+            log("arena/rays", rr.LineStrips2D(ray_segments(x, y, yaw, angles, ranges), colors=colors, radii=0.01))
+        if goal_bearing is not None:
+            tip = [x + 0.6 * math.cos(yaw + goal_bearing), y + 0.6 * math.sin(yaw + goal_bearing)]
+            log("arena/robot/goal_direction", rr.LineStrips2D([[[x, y], tip]], colors=_COLORS["goal"], radii=0.02))
+
+    def flush(self) -> None:
+        """Write everything logged so far to the sinks (blocking)."""
+        self.stream.flush()
+
+    def close(self) -> None:
+        """Flush and close the sinks (the ``.rrd`` gets its footer)."""
+        self.stream.flush()
+        self.stream.disconnect()

@@ -1,0 +1,79 @@
+"""fuzzy_q_ros.recording: a .rrd written through it loads with rerun's own CLI and holds the expected entities."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.recording import Recording, ray_segments
+
+RERUN = str(Path(sys.executable).with_name("rerun"))
+
+
+def rrd_entities(path: Path) -> dict[str, int]:
+    """``{entity path: rows}`` of the data chunks in ``path``, as `rerun rrd print` reports them."""
+    verify = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60)
+    assert verify.returncode == 0, verify.stderr
+    printed = subprocess.run([RERUN, "rrd", "print", str(path)], capture_output=True, text=True, timeout=60)
+    assert printed.returncode == 0, printed.stderr
+    rows: dict[str, int] = {}
+    for match in re.finditer(r"with (\d+) rows .* - (/\S+) - data columns", printed.stdout):
+        rows[match[2]] = rows.get(match[2], 0) + int(match[1])
+    return rows
+
+
+def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_path: Path) -> None:
+    path = tmp_path / "run.rrd"
+    recording = Recording(path)
+    recording.log_arena(
+        0,
+        cylinders=np.array([[1.0, 2.0, 0.5]]),
+        boxes=np.array([[-2.0, 1.0, 0.4, 0.3, 0.7]]),
+        walls=np.array([[0.0, 4.0, 4.0, 0.05, 0.0], [0.0, -4.0, 4.0, 0.05, 0.0]]),
+        goal=np.array([3.0, 3.0]),
+        goal_radius=0.3,
+    )
+    angles = -np.pi + 2 * np.pi / 16 * np.arange(16)
+    for step in range(5):
+        recording.add_trail_point(step * 10**8, 0.1 * step, 0.0)
+        recording.log_robot(
+            step * 10**8, x=0.1 * step, y=0.0, yaw=0.0, angles=angles, ranges=np.full(16, 2.0),
+            valid=np.arange(16) % 2 == 0, goal_bearing=0.5,
+        )
+    for episode in range(7):
+        recording.log_episode(
+            episode * 10**9, episode=episode, outcome="goal", episode_return=0.1 * episode, length=20,
+            success_rate=0.5, collision_rate=0.25, timeout_rate=0.25, epsilon=0.1,
+        )
+    recording.log_singular_values(10**9, [np.array([3.0, 2.0, 1.0]), np.array([5.0, 0.1])], episode=6)
+    recording.log_reduction(10**9, error_bound=0.2, stored_full=1000, stored_reduced=80, episode=6)
+    recording.close()
+    rows = rrd_entities(path)
+    assert rows["/episode/return"] == 7
+    assert rows["/rates/success"] == rows["/rates/collision"] == rows["/rates/timeout"] == 7
+    assert rows["/singular_values/latest/mode0"] == rows["/singular_values/latest/mode1"] == 1
+    assert rows["/singular_values/history/mode1"] == 1
+    assert rows["/reduction/error_bound"] == 1
+    for entity in ("/arena/walls", "/arena/obstacles/cylinders", "/arena/obstacles/boxes", "/arena/goal"):
+        assert rows[entity] == 1, entity
+    assert rows["/arena/robot"] == rows["/arena/rays"] == 5
+    assert rows["/arena/trail"] == 4
+
+
+def test_ray_segments_point_along_the_rotated_beams() -> None:
+    segments = ray_segments(1.0, 2.0, np.pi / 2, np.array([0.0, np.pi / 2]), np.array([1.0, 2.0]))
+    np.testing.assert_allclose(segments[:, 0], [[1.0, 2.0], [1.0, 2.0]])
+    np.testing.assert_allclose(segments[:, 1], [[1.0, 3.0], [-1.0, 2.0]], atol=1e-12)
+
+
+def test_recording_rejects_nowhere_to_write_and_bad_radius(tmp_path: Path) -> None:
+    with pytest.raises(FuzzyQError, match="recording_path, a live server"):
+        Recording(None)
+    with pytest.raises(FuzzyQError, match="robot_radius must be > 0"):
+        Recording(tmp_path / "x.rrd", robot_radius=0.0)
