@@ -46,6 +46,7 @@ setup(
     entry_points={
         "console_scripts": [
             "fuzzy_q = fuzzy_q_ros.cli:main",
+            "monitor_node = fuzzy_q_ros.monitor_node:main",
         ],
     },
 )

@@ -43,13 +43,26 @@ def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_p
     for step in range(5):
         recording.add_trail_point(step * 10**8, 0.1 * step, 0.0)
         recording.log_robot(
-            step * 10**8, x=0.1 * step, y=0.0, yaw=0.0, angles=angles, ranges=np.full(16, 2.0),
-            valid=np.arange(16) % 2 == 0, goal_bearing=0.5,
+            step * 10**8,
+            x=0.1 * step,
+            y=0.0,
+            yaw=0.0,
+            angles=angles,
+            ranges=np.full(16, 2.0),
+            valid=np.arange(16) % 2 == 0,
+            goal_bearing=0.5,
         )
     for episode in range(7):
         recording.log_episode(
-            episode * 10**9, episode=episode, outcome="goal", episode_return=0.1 * episode, length=20,
-            success_rate=0.5, collision_rate=0.25, timeout_rate=0.25, epsilon=0.1,
+            episode * 10**9,
+            episode=episode,
+            outcome="goal",
+            episode_return=0.1 * episode,
+            length=20,
+            success_rate=0.5,
+            collision_rate=0.25,
+            timeout_rate=0.25,
+            epsilon=0.1,
         )
     recording.log_singular_values(10**9, [np.array([3.0, 2.0, 1.0]), np.array([5.0, 0.1])], episode=6)
     recording.log_reduction(10**9, error_bound=0.2, stored_full=1000, stored_reduced=80, episode=6)

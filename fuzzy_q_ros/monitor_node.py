@@ -1,0 +1,214 @@
+"""monitor_node: streams a training run to rerun (``.rrd`` file and/or live viewer); the only place that logs.
+
+Subscribes to the learner's results (``/fuzzy_q/episode``, ``/fuzzy_q/singular_values``, ``/fuzzy_q/reduction``)
+and the world state (``/fuzzy_q/pose``, ``/scan``, ``/goal``, ``/fuzzy_q/arena``) and hands plain data to
+:class:`fuzzy_q_ros.recording.Recording`. It never slows the learner: its subscriptions are KEEP_LAST (a reliable
+writer drops the oldest sample instead of waiting for a slow reader), the arena view is drawn only every
+``arena_every_n_steps`` poses, and rerun batches and writes on its own thread. A malformed message is counted per
+reason, logged (throttled) and skipped; the counters go to ``/diagnostics`` at 1 Hz.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import Counter
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Float64MultiArray
+from visualization_msgs.msg import MarkerArray
+
+from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.recording import Recording
+from msg_tools import conversions as cv
+
+
+class MonitorNode(Node):
+    """Thin adapter: decode with :mod:`msg_tools.conversions`, log with :class:`Recording`."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("monitor_node", **kwargs)
+        recording_path = self.declare_parameter("recording_path", "fuzzy_q.rrd").value
+        serve = self.declare_parameter("serve_web_viewer", False).value
+        web_port = self.declare_parameter("web_viewer_port", 9090).value
+        grpc_port = self.declare_parameter("grpc_port", 9876).value
+        self.every_n = self.declare_parameter("arena_every_n_steps", 10).value
+        robot_radius = self.declare_parameter("robot_radius", 0.2).value
+        if self.every_n < 1:
+            raise FuzzyQError(f"arena_every_n_steps must be >= 1, got {self.every_n}")
+        self.recording = Recording(
+            recording_path or None, serve=serve, grpc_port=grpc_port, web_port=web_port, robot_radius=robot_radius
+        )
+        self.rejected: Counter[str] = Counter()
+        self.logged: Counter[str] = Counter()
+        self.episode: int | None = None
+        self.poses = 0
+        self.last_scan: LaserScan | None = None
+        self.last_goal: cv.Goal | None = None
+        self.pending: cv.Pose2D | None = None
+        subscriptions = (
+            (DiagnosticArray, cv.EPISODE_TOPIC, self.on_episode, cv.STATE_QOS),
+            (Float64MultiArray, cv.SINGULAR_VALUES_TOPIC, self.on_singular_values, cv.STATE_QOS),
+            (DiagnosticArray, cv.REDUCTION_TOPIC, self.on_reduction, cv.STATE_QOS),
+            (MarkerArray, cv.ARENA_TOPIC, self.on_arena, cv.ARENA_QOS),
+            (PoseStamped, cv.POSE_TOPIC, self.on_pose, cv.STATE_SUBSCRIPTION_QOS),
+            (LaserScan, cv.SCAN_TOPIC, self.on_scan, cv.STATE_SUBSCRIPTION_QOS),
+            (LaserScan, cv.GOAL_TOPIC, self.on_goal, cv.STATE_SUBSCRIPTION_QOS),
+        )
+        for msg_type, topic, callback, qos in subscriptions:
+            self.create_subscription(msg_type, topic, callback, qos)
+        self.diagnostics = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
+        self.create_timer(1.0, self.publish_diagnostics)
+        target = recording_path or "no file"
+        self.get_logger().info(f"recording to {target}" + (f", live viewer on 127.0.0.1:{web_port}" if serve else ""))
+
+    def reject(self, topic: str, error: FuzzyQError) -> None:
+        """Count and report a malformed message; the node keeps running."""
+        self.rejected[topic] += 1
+        self.get_logger().warning(f"rejected a message on {topic}: {error}", throttle_duration_sec=1.0)
+
+    def on_episode(self, msg: DiagnosticArray) -> None:
+        try:
+            results = cv.decode_episodes(msg)
+        except FuzzyQError as error:
+            self.reject(cv.EPISODE_TOPIC, error)
+            return
+        stamp = cv.stamp_to_ns(msg.header.stamp)
+        for result in results:
+            self.episode = result.episode
+            self.recording.log_episode(
+                stamp,
+                episode=result.episode,
+                outcome=result.outcome,
+                episode_return=result.episode_return,
+                length=result.length,
+                success_rate=result.success_rate,
+                collision_rate=result.collision_rate,
+                timeout_rate=result.timeout_rate,
+                epsilon=result.epsilon,
+            )
+        self.logged["episodes"] += len(results)
+
+    def on_singular_values(self, msg: Float64MultiArray) -> None:
+        try:
+            modes = cv.decode_singular_values(msg)
+        except FuzzyQError as error:
+            self.reject(cv.SINGULAR_VALUES_TOPIC, error)
+            return
+        self.recording.log_singular_values(self.get_clock().now().nanoseconds, modes, episode=self.episode)
+        self.logged["singular_values"] += 1
+
+    def on_reduction(self, msg: DiagnosticArray) -> None:
+        try:
+            info = cv.decode_reduction(msg)
+        except FuzzyQError as error:
+            self.reject(cv.REDUCTION_TOPIC, error)
+            return
+        self.recording.log_reduction(
+            cv.stamp_to_ns(msg.header.stamp),
+            error_bound=info.error_bound,
+            stored_full=info.stored_full,
+            stored_reduced=info.stored_reduced,
+            episode=self.episode,
+        )
+        self.logged["reductions"] += 1
+
+    def on_arena(self, msg: MarkerArray) -> None:
+        try:
+            arena = cv.decode_arena(msg)
+        except FuzzyQError as error:
+            self.reject(cv.ARENA_TOPIC, error)
+            return
+        stamp = cv.stamp_to_ns(msg.markers[0].header.stamp)
+        self.recording.log_arena(
+            stamp,
+            cylinders=arena.cylinders,
+            boxes=arena.boxes,
+            walls=arena.walls,
+            goal=arena.goal,
+            goal_radius=arena.goal_radius,
+        )
+        self.logged["arenas"] += 1
+
+    def on_pose(self, msg: PoseStamped) -> None:
+        try:
+            pose = cv.decode_pose(msg)
+        except FuzzyQError as error:
+            self.reject(cv.POSE_TOPIC, error)
+            return
+        self.poses += 1
+        self.recording.add_trail_point(pose.stamp_ns, pose.x, pose.y)
+        if (self.poses - 1) % self.every_n:
+            return
+        if self.pending is not None:
+            self.log_robot(self.pending, None)
+        scan = self.last_scan
+        if scan is not None and cv.stamp_to_ns(scan.header.stamp) == pose.stamp_ns:
+            self.log_robot(pose, scan)
+        else:
+            self.pending = pose
+
+    def on_scan(self, msg: LaserScan) -> None:
+        self.last_scan = msg
+        if self.pending is not None and cv.stamp_to_ns(msg.header.stamp) >= self.pending.stamp_ns:
+            pose, self.pending = self.pending, None
+            self.log_robot(pose, msg if cv.stamp_to_ns(msg.header.stamp) == pose.stamp_ns else None)
+
+    def on_goal(self, msg: LaserScan) -> None:
+        try:
+            self.last_goal = cv.decode_goal(msg)
+        except FuzzyQError as error:
+            self.reject(cv.GOAL_TOPIC, error)
+
+    def log_robot(self, pose: cv.Pose2D, scan_msg: LaserScan | None) -> None:
+        """Draw the robot at ``pose`` with the rays of the scan of the same stamp (if one is at hand and valid)."""
+        self.pending = None
+        rays = {}
+        if scan_msg is not None:
+            try:
+                scan = cv.decode_scan(scan_msg)
+            except FuzzyQError as error:
+                self.reject(cv.SCAN_TOPIC, error)
+            else:
+                rays = {"angles": scan.angles, "ranges": scan.ranges, "valid": scan.valid}
+        goal = self.last_goal
+        bearing = goal.bearing if goal is not None and goal.stamp_ns == pose.stamp_ns else None
+        self.recording.log_robot(pose.stamp_ns, x=pose.x, y=pose.y, yaw=pose.yaw, goal_bearing=bearing, **rays)
+        self.logged["robot_frames"] += 1
+
+    def publish_diagnostics(self) -> None:
+        counters = {f"rejected {topic}": count for topic, count in sorted(self.rejected.items())}
+        counters.update({f"logged {kind}": count for kind, count in sorted(self.logged.items())})
+        message = f"{sum(self.rejected.values())} messages rejected"
+        self.diagnostics.publish(
+            cv.encode_counters("monitor_node", counters, self.get_clock().now().nanoseconds, message)
+        )
+
+    def destroy_node(self) -> None:
+        self.recording.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MonitorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except FuzzyQError as error:
+        print(f"monitor_node: error: {error}", file=sys.stderr)
+        sys.exit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
