@@ -22,12 +22,15 @@ decomposition", SIAM J. Sci. Comput. 34(2), 2012 (the bound holds for any orthog
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.ruspini import RuspiniPartition
 
 ZERO_RTOL = 1e-12
 """Exact reduction discards a singular value when it is at most ``ZERO_RTOL · ‖B‖_F`` (Definition 1's "zero").
@@ -57,6 +60,15 @@ class ReducedRuleBase:
         to ``error_bound``. The subtraction loses about sqrt(eps)·‖B‖_F when the error is that small.
     norm : float
         ‖B‖_F of the original tensor.
+    partitions : tuple of RuspiniPartition
+        The N−1 state partitions (with :func:`reduce_rule_base`); needed to act from a raw state.
+    action_partition : RuspiniPartition or None
+        The action partition with U sets (its centres are the continuous actions).
+
+    With partitions it implements the learner's ``ValueFunction`` protocol for acting and for learning in the
+    reduced form with a constant step size: ``td_update`` adds α·δ·m_1^r ∘ … ∘ m_{N-1}^r ∘ U_N[u] to the core, the
+    orthogonal projection of eq. 7's update onto the bases (for orthonormal bases). Rank-adaptive learning is
+    :class:`fuzzy_q_ros.reduced_learning.ReducedValueFunction`.
     """
 
     core: np.ndarray
@@ -65,6 +77,10 @@ class ReducedRuleBase:
     error_bound: float
     frobenius_error: float
     norm: float
+    partitions: tuple[RuspiniPartition, ...] = ()
+    action_partition: RuspiniPartition | None = None
+
+    checkpoint_kind: ClassVar[str] = "reduced"
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -115,6 +131,91 @@ class ReducedRuleBase:
             for mode in range(indices.shape[-2])
         ]
         return self._contract(reduced)
+
+    @property
+    def n_actions(self) -> int:
+        """U, the size of the last (action) mode."""
+        return self.bases[-1].shape[0]
+
+    def action_value(self, action: int) -> float:
+        """The continuous action (core of A_u) of discrete action ``action``."""
+        return float(self._action_partition().centres[action])
+
+    def firing(self, state: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The reduced memberships m_n^r (r_n,) of a state (N−1,), from its two non-zero memberships per dimension."""
+        if len(self.partitions) != len(self.bases) - 1:
+            raise FuzzyQError("this reduced rule base has no state partitions; build it with reduce_rule_base")
+        state = np.asarray(state, dtype=float)
+        if state.shape != (len(self.partitions),):
+            raise FuzzyQError(f"state must have shape ({len(self.partitions)},), got {state.shape}")
+        reduced = []
+        for partition, basis, x in zip(self.partitions, self.bases, state, strict=False):
+            indices, weights = partition.sparse(x)
+            reduced.append(weights @ basis[indices])
+        return tuple(reduced)
+
+    def q_values(self, firing: tuple[np.ndarray, ...]) -> np.ndarray:
+        """Q̃(s, ·) of shape (U,) from :meth:`firing` (eq. 8)."""
+        return self._contract(list(firing))
+
+    def visit(self, firing: tuple[np.ndarray, ...], action: int) -> None:
+        """Nothing to count: the reduced form learns with a constant step size (no per-rule visit counts)."""
+
+    def td_update(self, firing: tuple[np.ndarray, ...], action: int, td_error: float, step: Any) -> None:
+        """core += α·δ·m_1^r ∘ … ∘ m_{N-1}^r ∘ U_N[u]: eq. 7 projected onto the bases; constant α only."""
+        if step.exponent:
+            raise FuzzyQError("a reduced rule base learns with the constant step-size schedule only")
+        update = step.alpha * td_error * self.bases[-1][action]
+        for m in reversed(firing):
+            update = np.multiply.outer(m, update)
+        np.add(self.core, update, out=self.core)
+
+    def checkpoint_arrays(self) -> dict[str, np.ndarray]:
+        """``core``, ``basis_<n>``, ``singular_values_<n>``, ``state_centres_<n>``, ``action_centres`` and ``q``.
+
+        ``q`` = :meth:`to_tensor`, so any reader of the checkpoint format finds the consequent tensor as ``q``.
+        """
+        arrays = {"core": self.core, "q": self.to_tensor(), "action_centres": self._action_partition().centres}
+        arrays.update({f"basis_{n}": basis for n, basis in enumerate(self.bases)})
+        arrays.update({f"singular_values_{n}": values for n, values in enumerate(self.singular_values)})
+        arrays.update({f"state_centres_{n}": p.centres for n, p in enumerate(self.partitions)})
+        return arrays
+
+    def checkpoint_meta(self) -> dict[str, Any]:
+        """Sizes, ranks, the bound, the Frobenius error and ‖B‖_F."""
+        return {
+            "state_sizes": [p.size for p in self.partitions], "n_actions": self.n_actions, "ranks": list(self.ranks),
+            "error_bound": self.error_bound, "frobenius_error": self.frobenius_error, "norm": self.norm,
+        }
+
+    @classmethod
+    def from_checkpoint(cls, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any], path: Path) -> ReducedRuleBase:
+        """Rebuild from :meth:`checkpoint_arrays` / :meth:`checkpoint_meta`; FuzzyQError naming ``path`` otherwise."""
+        try:
+            n_states = len(meta["state_sizes"])
+            reduced = cls(
+                core=np.array(arrays["core"], dtype=float),
+                bases=tuple(np.array(arrays[f"basis_{n}"], dtype=float) for n in range(n_states + 1)),
+                singular_values=tuple(np.array(arrays[f"singular_values_{n}"], dtype=float)
+                                      for n in range(n_states + 1)),
+                error_bound=float(meta["error_bound"]), frobenius_error=float(meta["frobenius_error"]),
+                norm=float(meta["norm"]),
+                partitions=tuple(RuspiniPartition(arrays[f"state_centres_{n}"]) for n in range(n_states)),
+                action_partition=RuspiniPartition(arrays["action_centres"]),
+            )
+        except KeyError as error:
+            raise FuzzyQError(f"checkpoint {path}: missing entry {error} of a reduced rule base") from None
+        except (TypeError, ValueError) as error:
+            raise FuzzyQError(f"checkpoint {path}: {error}") from None
+        if reduced.core.shape != reduced.ranks or reduced.shape != (*meta["state_sizes"], meta["n_actions"]):
+            raise FuzzyQError(f"checkpoint {path}: core {reduced.core.shape} and bases {reduced.shape} do not fit "
+                              f"the recorded ranks and sizes")
+        return reduced
+
+    def _action_partition(self) -> RuspiniPartition:
+        if self.action_partition is None:
+            raise FuzzyQError("this reduced rule base has no action partition; build it with reduce_rule_base")
+        return self.action_partition
 
     def _check_state_modes(self, count: int) -> None:
         if count != len(self.bases) - 1:
@@ -292,3 +393,18 @@ def _validated_ranks(ranks: Sequence[int], shape: tuple[int, ...]) -> tuple[int,
         if isinstance(rank, bool) or not isinstance(rank, int | np.integer) or not 1 <= rank <= size:
             raise FuzzyQError(f"rank {rank!r} of mode {mode} must be an integer in [1, {size}] (the mode size)")
     return tuple(int(r) for r in ranks)
+
+
+def reduce_rule_base(
+    q: np.ndarray,
+    partitions: Sequence[RuspiniPartition],
+    action_partition: RuspiniPartition,
+    ranks: Sequence[int] | None = None,
+    tol: float | None = None,
+) -> ReducedRuleBase:
+    """:func:`hosvd` of a rule base's consequents q (I_1, …, I_N, U), keeping its partitions (for acting)."""
+    partitions = tuple(partitions)
+    expected = (*(p.size for p in partitions), action_partition.size)
+    if np.shape(q) != expected:
+        raise FuzzyQError(f"consequents of shape {np.shape(q)} do not fit the partitions {expected}")
+    return replace(hosvd(q, ranks=ranks, tol=tol), partitions=partitions, action_partition=action_partition)
