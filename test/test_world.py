@@ -1,0 +1,235 @@
+"""The pybullet navigation world (paper §3.3): rays against analytic distances, collision, goal, reward, seeds."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fuzzy_q_ros.errors import FuzzyQError
+from sim_node.layouts import Layout, Obstacle
+from sim_node.world import World, WorldConfig
+
+RAY_TOLERANCE = 1e-6
+
+
+def analytic_ranges(layout: Layout, x: float, y: float, angles: np.ndarray, ray_range: float) -> np.ndarray:
+    """Independent ray tracer: distance to the first circle or wall along each world-frame angle (inf: none)."""
+    out = np.full(len(angles), np.inf)
+    half = layout.arena_size / 2.0
+    for i, angle in enumerate(angles):
+        ux, uy = math.cos(angle), math.sin(angle)
+        best = min(
+            (half - x) / ux if ux > 1e-12 else math.inf,
+            (-half - x) / ux if ux < -1e-12 else math.inf,
+            (half - y) / uy if uy > 1e-12 else math.inf,
+            (-half - y) / uy if uy < -1e-12 else math.inf,
+        )
+        for o in layout.obstacles:
+            assert o.kind == "cylinder"
+            fx, fy = x - o.x, y - o.y
+            b = fx * ux + fy * uy
+            disc = b * b - (fx * fx + fy * fy - o.half_extents[0] ** 2)
+            if disc >= 0.0 and -b - math.sqrt(disc) > 0.0:
+                best = min(best, -b - math.sqrt(disc))
+        out[i] = best if best <= ray_range else np.inf
+    return out
+
+
+def explicit(obstacles=(), start=(0.0, 0.0, 0.0), goal=(-3.0, 3.0), **config) -> World:
+    config.setdefault("ray_range", 5.0)
+    return World(WorldConfig(**config), Layout(8.0, tuple(obstacles), start, goal))
+
+
+def test_rays_match_known_layout_for_boxes_cylinders_walls_and_heading() -> None:
+    obstacles = [Obstacle("cylinder", 2.0, 0.0, (0.5, 0.5)), Obstacle("box", 0.0, -2.0, (0.4, 0.3))]
+    with explicit(obstacles, num_rays=4) as world:
+        obs = world.reset(0)
+        # robot-frame angles -pi, -pi/2, 0, pi/2 = world -x (wall), -y (box face at y=-1.7), +x (cylinder), +y (wall)
+        np.testing.assert_allclose(obs.ranges, [4.0, 1.7, 1.5, 4.0], atol=RAY_TOLERANCE)
+        assert obs.hits.all()
+        np.testing.assert_allclose(obs.angles, [-math.pi, -math.pi / 2, 0.0, math.pi / 2])
+    with explicit(obstacles, start=(0.0, 0.0, math.pi / 2), num_rays=4) as world:
+        obs = world.reset(0)
+        # heading +y: robot -pi/2 points to world +x (cylinder), 0 to +y (wall), -pi to -y (box)
+        np.testing.assert_allclose(obs.ranges, [1.7, 1.5, 4.0, 4.0], atol=RAY_TOLERANCE)
+
+
+def test_rotated_box_corner_and_out_of_range() -> None:
+    diamond = Obstacle("box", 0.0, 2.0, (0.5, 0.5), yaw=math.pi / 4)
+    with explicit([diamond], num_rays=4, ray_range=3.0) as world:
+        obs = world.reset(0)
+        # Bullet rounds box edges by its collision margin: a corner hit is within 1 mm, faces are exact
+        assert obs.ranges[3] == pytest.approx(2.0 - 0.5 * math.sqrt(2.0), abs=1e-3)
+        assert not obs.hits[0] and obs.ranges[0] == 3.0 and obs.scan_ranges[0] == math.inf
+        assert obs.scan_ranges[3] == obs.ranges[3]
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    x=st.floats(-3.0, 3.0), y=st.floats(-3.0, 3.0), yaw=st.floats(-math.pi, math.pi),
+    cx=st.floats(-3.0, 3.0), cy=st.floats(-3.0, 3.0), r=st.floats(0.3, 0.7),
+)
+def test_rays_match_a_ray_tracer(*, x: float, y: float, yaw: float, cx: float, cy: float, r: float) -> None:
+    if math.hypot(x - cx, y - cy) < r + 0.25:
+        return
+    layout = Layout(8.0, (Obstacle("cylinder", cx, cy, (r, r)),), (x, y, yaw), (3.5, 3.5))
+    with World(WorldConfig(num_rays=16, ray_range=3.7), layout) as world:
+        obs = world.reset(0)
+        world_angles = obs.angles + yaw
+        expected = analytic_ranges(layout, x, y, world_angles, 3.7)
+        # Bullet's convex ray cast is exact to 1e-3 m except within its collision margin of a tangent: skip those
+        miss = np.abs((x - cx) * np.sin(world_angles) - (y - cy) * np.cos(world_angles)) - r
+        clear = np.abs(miss) > 0.005
+        np.testing.assert_allclose(obs.scan_ranges[clear], expected[clear], atol=1e-3)
+        assert clear.sum() >= 14
+
+
+def test_collision_stops_robot_before_the_obstacle() -> None:
+    with explicit([Obstacle("cylinder", 1.0, 0.0, (0.3, 0.3))], start=(0.1, 0.0, 0.0)) as world:
+        world.reset(0)
+        _, reward, terminated, _, info = world.step((2.5, 0.0))
+        assert info["outcome"] == "running" and not terminated
+        _, reward, terminated, truncated, info = world.step((2.5, 0.0))
+        assert info["outcome"] == "collision" and terminated and not truncated and reward == -1.0
+        assert 0.35 < info["position"][0] < 0.5, "the robot stops at the last collision-free sample"
+        with pytest.raises(FuzzyQError, match="reset"):
+            world.step((0.0, 0.0))
+
+
+def test_collision_between_the_end_points_is_not_tunnelled() -> None:
+    # a box corner at (0.125, 0.19) reaches into the middle of the 0.25 m sweep, both end discs stay clear of it
+    corner = Obstacle("box", 0.125, 0.19 + 0.3 * math.sqrt(2.0), (0.3, 0.3), yaw=math.pi / 4)
+    assert corner.distance(0.0, 0.0) > 0.2 and corner.distance(0.25, 0.0) > 0.2 and corner.distance(0.125, 0.0) < 0.2
+    with explicit([corner]) as world:
+        world.reset(0)
+        assert world.step((2.5, 0.0))[4]["outcome"] == "collision"
+
+
+def test_goal_reached_even_when_the_step_passes_over_it() -> None:
+    # end points 0.316 m from the goal, the path passes 0.29 m from it (goal radius 0.3)
+    with explicit(goal=(0.375, 0.29)) as world:
+        world.reset(0)
+        _, reward, terminated, _, info = world.step((2.5, 0.0))
+        assert info["outcome"] == "running"
+        _, reward, terminated, _, info = world.step((2.5, 0.0))
+        assert info["outcome"] == "goal" and terminated and reward == 1.0
+
+
+def test_shaping_reward_clamping_goal_vector_and_timeout() -> None:
+    with explicit(start=(0.0, 0.0, math.pi / 2), goal=(3.0, 0.0), step_limit=3) as world:
+        obs = world.reset(0)
+        assert obs.goal_bearing == pytest.approx(-math.pi / 2) and obs.goal_distance == pytest.approx(3.0)
+        obs, reward, *_, info = world.step((0.0, -10.0))  # robot-frame -y = world +x, clamped to 2.5 m/s
+        assert info["clamped"] and info["position"][0] == pytest.approx(0.25)
+        assert reward == pytest.approx(0.1 * 0.25 - 0.002)
+        assert obs.goal_distance == pytest.approx(2.75)
+        world.step((0.0, 0.0, 100.0))
+        assert world.yaw == pytest.approx(0.6 * math.pi), "yaw rate clipped to max_yaw_rate = pi"
+        *_, terminated, truncated, info = world.step((0.0, 0.0))
+        assert truncated and not terminated and info["outcome"] == "timeout"
+
+
+def test_same_seed_same_episode_bit_for_bit_with_noise() -> None:
+    config = WorldConfig(ray_noise_std=0.05)
+    actions = np.random.default_rng(3).uniform(-2.5, 2.5, size=(120, 2))
+
+    def rollout(world: World, seed: int) -> list:
+        obs = world.reset(seed)
+        trace = [*obs]
+        for action in actions:
+            obs, reward, terminated, truncated, info = world.step(action)
+            trace += [*obs, reward, info["outcome"]]
+            if terminated or truncated:
+                trace += [*world.reset(seed + 1)]
+        return trace
+
+    with World(config) as a, World(config) as b:
+        first, second = rollout(a, 11), rollout(b, 11)
+        other = rollout(a, 12)
+    assert len(first) == len(second)
+    assert all(np.array_equal(u, v) for u, v in zip(first, second, strict=True))
+    assert not np.array_equal(first[0], other[0])
+
+
+def free_cells_connected(layout: Layout, radius: float, cell: float = 0.04) -> bool:
+    """Grid oracle: is the goal reachable from the start (8-connected) through cells ``radius`` from everything?"""
+    half = layout.arena_size / 2.0
+    n = int(layout.arena_size / cell)
+    centres = -half + cell * (np.arange(n) + 0.5)
+    gx, gy = np.meshgrid(centres, centres, indexing="ij")
+    clearance = half - np.maximum(np.abs(gx), np.abs(gy))
+    for o in layout.obstacles:
+        c, s = math.cos(o.yaw), math.sin(o.yaw)
+        lx, ly = c * (gx - o.x) + s * (gy - o.y), -s * (gx - o.x) + c * (gy - o.y)
+        if o.kind == "cylinder":
+            distance = np.hypot(lx, ly) - o.half_extents[0]
+        else:
+            nearest_x = np.clip(lx, -o.half_extents[0], o.half_extents[0])
+            nearest_y = np.clip(ly, -o.half_extents[1], o.half_extents[1])
+            distance = np.hypot(lx - nearest_x, ly - nearest_y)
+        clearance = np.minimum(clearance, distance)
+    free = clearance >= radius
+
+    def index(p: tuple[float, ...]) -> tuple[int, int]:
+        return int((p[0] + half) / cell), int((p[1] + half) / cell)
+
+    start, goal = index(layout.start), index(layout.goal)
+    assert free[start] and free[goal]
+    seen, queue = {start}, deque([start])
+    while queue:
+        i, j = queue.popleft()
+        if (i, j) == goal:
+            return True
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                nxt = (i + di, j + dj)
+                if 0 <= nxt[0] < n and 0 <= nxt[1] < n and free[nxt] and nxt not in seen:
+                    seen.add(nxt)
+                    queue.append(nxt)
+    return False
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32), layout=st.sampled_from(["random", "cluttered", "corridor"]))
+def test_placement_never_blocks_start_or_goal(seed: int, layout: str) -> None:
+    config = WorldConfig(layout=layout)
+    with World(config) as world:
+        world.reset(seed)
+        arena = world.layout
+        margin = config.robot_radius + config.clearance
+        assert arena.free_distance(*arena.start[:2]) >= margin and arena.free_distance(*arena.goal) >= margin
+        assert math.dist(arena.start[:2], arena.goal) >= config.min_start_goal_distance
+        if layout != "corridor":
+            for i, a in enumerate(arena.obstacles):
+                for b in arena.obstacles[i + 1:]:
+                    assert math.dist((a.x, a.y), (b.x, b.y)) - a.bounding_radius - b.bounding_radius >= config.min_gap
+        assert free_cells_connected(arena, config.robot_radius)
+        assert world.step((0.0, 0.0))[4]["outcome"] != "collision"
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("num_rays", 0), ("max_speed", -1.0), ("layout", "maze"), ("min_gap", 0.3), ("ray_range", math.nan),
+     ("step_limit", 2.5), ("random_start_yaw", 1)],
+)
+def test_invalid_config_names_the_field(field: str, value: object) -> None:
+    with pytest.raises(FuzzyQError, match=field):
+        WorldConfig(**{field: value})
+
+
+@pytest.mark.parametrize("velocity", [(math.nan, 0.0), (0.0,), "fast", (1.0, math.inf, 0.0)])
+def test_malformed_velocity_is_rejected(velocity: object) -> None:
+    with World() as world:
+        world.reset(0)
+        with pytest.raises(FuzzyQError, match="velocity"):
+            world.step(velocity)
+
+
+def test_impossible_obstacle_count_is_a_user_error() -> None:
+    with World(WorldConfig(obstacle_count=60)) as world, pytest.raises(FuzzyQError, match="obstacle_count"):
+        world.reset(0)
