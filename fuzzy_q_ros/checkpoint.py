@@ -1,0 +1,162 @@
+"""Checkpoints: one ``.npz`` file holding a learner's value function, hyper-parameters, counters and RNG state.
+
+File layout (readable by any numpy, ``allow_pickle=False``): every array is a plain npz entry, plus the entry
+``_meta``, a uint8 array holding UTF-8 JSON with
+
+* ``format`` = ``"fuzzy_q_ros.checkpoint"`` and ``version`` (:data:`FORMAT_VERSION`; a newer or older version is
+  refused with a clear error),
+* ``kind``: ``"full"`` (a :class:`~fuzzy_q_ros.rule_base.RuleBase`; arrays ``q`` (I_1, …, I_N, U), ``visits``,
+  ``state_centres_<n>`` (I_n,), ``action_centres`` (U,)) or ``"reduced"`` (``fuzzy_q_ros.hosvd.ReducedRuleBase``,
+  its own arrays),
+* for learner checkpoints: ``value_function`` (the value function's own metadata), ``config`` (the
+  :class:`~fuzzy_q_ros.fuzzy_q_learning.FQLConfig` fields), ``rng`` (``Generator.bit_generator.state``),
+  ``episode`` and ``global_step``.
+
+Writes are atomic: the file is written to a temporary file in the destination directory, flushed to disk and
+renamed over the destination with ``os.replace``, so a crash or an error never leaves a half-written checkpoint and
+an existing one stays intact. Reading a missing, truncated, corrupt, foreign or incompatible file raises
+FuzzyQError naming the file and the problem.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import tempfile
+import zipfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.fuzzy_q_learning import FQLConfig, FuzzyQLearner
+
+FORMAT_NAME = "fuzzy_q_ros.checkpoint"
+FORMAT_VERSION = 1
+META_ENTRY = "_meta"
+VALUE_FUNCTION_KINDS = {
+    "full": ("fuzzy_q_ros.rule_base", "RuleBase"),
+    "reduced": ("fuzzy_q_ros.hosvd", "ReducedRuleBase"),
+}
+"""Checkpoint kind -> (module, class) whose ``from_checkpoint(arrays, meta, path)`` rebuilds the value function."""
+
+
+def write_checkpoint(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Path:
+    """Atomically write ``arrays`` and the JSON-able ``meta`` (which must name its ``kind``) to ``path``.
+
+    ``format`` and ``version`` are added to the metadata. Returns the path written.
+    """
+    path = Path(path)
+    if "kind" not in meta:
+        raise FuzzyQError(f"checkpoint {path}: metadata must name its kind (e.g. 'full' or 'reduced')")
+    if META_ENTRY in arrays:
+        raise FuzzyQError(f"checkpoint {path}: {META_ENTRY!r} is reserved for the metadata")
+    try:
+        text = json.dumps({"format": FORMAT_NAME, "version": FORMAT_VERSION, **meta}, allow_nan=False)
+    except (TypeError, ValueError) as error:
+        raise FuzzyQError(f"checkpoint {path}: metadata is not JSON-able: {error}") from None
+    entries = {name: np.asarray(array) for name, array in arrays.items()}
+    if any(array.dtype == object for array in entries.values()):
+        raise FuzzyQError(f"checkpoint {path}: object arrays cannot be stored without pickle")
+    entries[META_ENTRY] = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
+    if not path.parent.is_dir():
+        raise FuzzyQError(f"checkpoint {path}: directory {path.parent} does not exist")
+    temporary = None
+    try:
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp", delete=False) as out:
+            temporary = Path(out.name)
+            np.savez(out, **entries)
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        if temporary is not None:
+            temporary.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Read every array and the metadata of a checkpoint; FuzzyQError naming the file and the problem otherwise."""
+    path = Path(path)
+    if not path.is_file():
+        raise FuzzyQError(f"checkpoint {path}: no such file")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = {name: archive[name] for name in archive.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as error:
+        raise FuzzyQError(f"checkpoint {path}: not a readable npz file (truncated or corrupt?): {error}") from None
+    raw = arrays.pop(META_ENTRY, None)
+    if raw is None or raw.dtype != np.uint8 or raw.ndim != 1:
+        raise FuzzyQError(f"checkpoint {path}: no {META_ENTRY!r} metadata entry: not a fuzzy_q_ros checkpoint")
+    try:
+        meta = json.loads(raw.tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise FuzzyQError(f"checkpoint {path}: corrupt metadata: {error}") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+        raise FuzzyQError(f"checkpoint {path}: format is {meta.get('format') if isinstance(meta, dict) else meta!r}, "
+                          f"expected {FORMAT_NAME!r}")
+    if meta.get("version") != FORMAT_VERSION:
+        raise FuzzyQError(f"checkpoint {path}: format version {meta.get('version')!r} is not supported by this "
+                          f"fuzzy_q_ros (reads version {FORMAT_VERSION})")
+    return arrays, meta
+
+
+def value_function_class(kind: object, path: Path) -> type:
+    """The class that rebuilds a value function of checkpoint ``kind``."""
+    if kind not in VALUE_FUNCTION_KINDS:
+        raise FuzzyQError(f"checkpoint {path}: unknown kind {kind!r}; known: {sorted(VALUE_FUNCTION_KINDS)}")
+    module_name, class_name = VALUE_FUNCTION_KINDS[kind]
+    try:
+        return getattr(importlib.import_module(module_name), class_name)
+    except (ImportError, AttributeError) as error:
+        raise FuzzyQError(f"checkpoint {path}: kind {kind!r} needs {module_name}.{class_name}: {error}") from None
+
+
+def generator_from_state(state: object, path: Path) -> np.random.Generator:
+    """A numpy Generator restored from ``bit_generator.state`` as stored in the metadata."""
+    name = state.get("bit_generator") if isinstance(state, dict) else None
+    bit_generator_class = getattr(np.random, name, None) if isinstance(name, str) else None
+    if not (isinstance(bit_generator_class, type) and issubclass(bit_generator_class, np.random.BitGenerator)):
+        raise FuzzyQError(f"checkpoint {path}: RNG state names no numpy bit generator: {name!r}")
+    bit_generator = bit_generator_class()
+    try:
+        bit_generator.state = state
+    except (TypeError, ValueError, KeyError) as error:
+        raise FuzzyQError(f"checkpoint {path}: invalid RNG state: {error}") from None
+    return np.random.Generator(bit_generator)
+
+
+def save_learner(path: str | os.PathLike, learner: FuzzyQLearner) -> Path:
+    """Atomically write ``learner`` (value function, config, counters, RNG state) to ``path``; returns the path."""
+    vf = learner.value_function
+    meta = {
+        "kind": vf.checkpoint_kind,
+        "value_function": vf.checkpoint_meta(),
+        "config": learner.config.to_dict(),
+        "rng": learner.rng.bit_generator.state,
+        "episode": learner.episode,
+        "global_step": learner.global_step,
+    }
+    return write_checkpoint(path, vf.checkpoint_arrays(), meta)
+
+
+def load_learner(path: str | os.PathLike) -> FuzzyQLearner:
+    """Rebuild the learner saved by :func:`save_learner`: same value function, config, counters and RNG stream."""
+    path = Path(path)
+    arrays, meta = read_checkpoint(path)
+    try:
+        config = FQLConfig.from_dict(meta["config"])
+        value_meta, rng_state = meta["value_function"], meta["rng"]
+        episode, global_step = int(meta["episode"]), int(meta["global_step"])
+    except KeyError as error:
+        raise FuzzyQError(f"checkpoint {path}: missing learner metadata {error}") from None
+    except (TypeError, ValueError) as error:
+        raise FuzzyQError(f"checkpoint {path}: invalid learner metadata: {error}") from None
+    value_function = value_function_class(meta.get("kind"), path).from_checkpoint(arrays, value_meta, path)
+    learner = FuzzyQLearner(value_function, config, generator_from_state(rng_state, path))
+    learner.episode, learner.global_step = episode, global_step
+    return learner

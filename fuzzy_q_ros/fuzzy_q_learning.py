@@ -1,0 +1,274 @@
+"""Fuzzy Q-learning (paper §2): greedy policy eq. 4, exploration, and the eq. 7 update of the rule consequents.
+
+The learner is independent of how Q̃ is stored. Anything implementing the :class:`ValueFunction` protocol can be
+learned: the full :class:`~fuzzy_q_ros.rule_base.RuleBase` (consequent tensor q) or an HOSVD-reduced rule base
+(``fuzzy_q_ros.hosvd.ReducedRuleBase``). The protocol is
+
+* ``n_actions`` (int, U) and ``action_value(u) -> float``, the continuous action of discrete action u;
+* ``firing(state (N,)) -> firing``: an opaque object describing which rules fire at the state and how strongly
+  (for the full rule base the 2^N flat rule indices and strengths ∏μ); computed once per state and reused;
+* ``q_values(firing) -> (U,)``: Q̃(s, A_u) for all u, eq. 6;
+* ``td_update(firing, u, td_error, step)``: add α · ∏μ · μ_u(a) · td_error to every parameter the firing touches,
+  eq. 7, with α from the :class:`StepSize` (the value function owns any per-parameter visit counts);
+* ``visit(firing, u)``: count the visit of the firing rules with action u (for decaying step sizes);
+* ``checkpoint_kind`` (str), ``checkpoint_arrays() -> dict[str, ndarray]``, ``checkpoint_meta() -> dict`` and a
+  classmethod ``from_checkpoint(arrays, meta, path)``, used by :mod:`fuzzy_q_ros.checkpoint`.
+
+Update (eq. 7) for a transition (s, u, g, s'):
+``δ = g + γ · max_v Q̃(s', v) − Q̃(s, u)``; a *terminated* transition (goal, collision) is not bootstrapped
+(``δ = g − Q̃(s, u)``) while a *truncated* one (time limit) is, since the state itself is not terminal.
+Greedy ties (eq. 4) are broken deterministically towards the lowest action index.
+
+Eligibility traces (optional, ``trace_decay`` λ > 0, off by default) are Watkins's Q(λ) with accumulating traces:
+each step's firing enters the trace list with weight 1, every TD error is applied to all entries with their weight,
+weights decay by γλ per step, entries whose weight falls below ``trace_cutoff`` are dropped, and the whole list is
+cut when the action chosen by :meth:`FuzzyQLearner.act` is not greedy (its Q̃ is below the maximum) and at the end
+of an episode. Traces are not part of a checkpoint: save at an episode boundary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from fuzzy_q_ros.errors import FuzzyQError
+
+STEP_SIZE_SCHEDULES = ("constant", "visits")
+EXPLORATIONS = ("epsilon", "boltzmann")
+
+
+@dataclass(frozen=True, slots=True)
+class StepSize:
+    """Step size α of eq. 7: ``alpha`` when ``exponent`` is 0, else ``alpha / (1 + visits) ** exponent`` per rule."""
+
+    alpha: float
+    exponent: float
+
+    def rates(self, visits: np.ndarray) -> np.ndarray:
+        """α for each rule-action pair given its visit count before this update (same shape as ``visits``)."""
+        return self.alpha * np.exp(-self.exponent * np.log1p(visits))
+
+
+@runtime_checkable
+class ValueFunction(Protocol):
+    """A learnable representation of Q̃(s, a); see the module docstring for the contract."""
+
+    checkpoint_kind: str
+
+    @property
+    def n_actions(self) -> int: ...
+
+    def action_value(self, action: int) -> float: ...
+
+    def firing(self, state: np.ndarray) -> Any: ...
+
+    def q_values(self, firing: Any) -> np.ndarray: ...
+
+    def visit(self, firing: Any, action: int) -> None: ...
+
+    def td_update(self, firing: Any, action: int, td_error: float, step: StepSize) -> None: ...
+
+    def checkpoint_arrays(self) -> dict[str, np.ndarray]: ...
+
+    def checkpoint_meta(self) -> dict[str, Any]: ...
+
+
+def _number(name: str, value: object, low: float, high: float, *, low_open: bool = False,
+            high_open: bool = False) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise FuzzyQError(f"FQLConfig.{name} must be a finite number, got {value!r}")
+    too_low = value <= low if low_open else value < low
+    too_high = value >= high if high_open else value > high
+    if too_low or too_high:
+        interval = f"{'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
+        raise FuzzyQError(f"FQLConfig.{name} must lie in {interval}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class FQLConfig:
+    """Hyper-parameters of fuzzy Q-learning, validated on construction (FuzzyQError naming the bad field)."""
+
+    discount: float = 0.95
+    """γ of eq. 7, in [0, 1]."""
+    step_size: float = 0.2
+    """α of eq. 7 (its initial value under the ``visits`` schedule), in (0, 1]."""
+    step_size_schedule: str = "constant"
+    """``constant``: α everywhere; ``visits``: α / (1 + n)^exponent per rule-action, n its summed firing strength."""
+    step_size_exponent: float = 0.6
+    """Decay exponent of the ``visits`` schedule, in (0, 1]; (0.5, 1] meets the Robbins-Monro conditions."""
+    exploration: str = "epsilon"
+    """``epsilon``: ε-greedy with the linear ε schedule below; ``boltzmann``: softmax of Q̃ / temperature."""
+    epsilon_start: float = 0.3
+    """ε at global step 0, in [0, 1]."""
+    epsilon_end: float = 0.02
+    """ε after ``epsilon_decay_steps`` learning steps and from then on, in [0, 1]."""
+    epsilon_decay_steps: int = 100_000
+    """Number of learning steps over which ε falls linearly from start to end; 0 means ``epsilon_end`` at once."""
+    temperature: float = 0.05
+    """Boltzmann temperature τ (in units of Q̃), > 0."""
+    trace_decay: float = 0.0
+    """λ of Watkins's Q(λ), in [0, 1); 0 (the default) switches eligibility traces off."""
+    trace_cutoff: float = 0.01
+    """Trace entries whose weight (γλ)^age falls below this are dropped, in [0, 1)."""
+    seed: int = 0
+    """Seed of the learner's numpy Generator (exploration), >= 0."""
+
+    def __post_init__(self) -> None:
+        _number("discount", self.discount, 0.0, 1.0)
+        _number("step_size", self.step_size, 0.0, 1.0, low_open=True)
+        if self.step_size_schedule not in STEP_SIZE_SCHEDULES:
+            raise FuzzyQError(f"FQLConfig.step_size_schedule must be one of {STEP_SIZE_SCHEDULES}, "
+                              f"got {self.step_size_schedule!r}")
+        _number("step_size_exponent", self.step_size_exponent, 0.0, 1.0, low_open=True)
+        if self.exploration not in EXPLORATIONS:
+            raise FuzzyQError(f"FQLConfig.exploration must be one of {EXPLORATIONS}, got {self.exploration!r}")
+        _number("epsilon_start", self.epsilon_start, 0.0, 1.0)
+        _number("epsilon_end", self.epsilon_end, 0.0, 1.0)
+        for name in ("epsilon_decay_steps", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+                raise FuzzyQError(f"FQLConfig.{name} must be an integer >= 0, got {value!r}")
+        _number("temperature", self.temperature, 0.0, math.inf, low_open=True, high_open=True)
+        _number("trace_decay", self.trace_decay, 0.0, 1.0, high_open=True)
+        _number("trace_cutoff", self.trace_cutoff, 0.0, 1.0, high_open=True)
+
+    @property
+    def step(self) -> StepSize:
+        """The :class:`StepSize` this configuration describes."""
+        return StepSize(self.step_size, self.step_size_exponent if self.step_size_schedule == "visits" else 0.0)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-able dict."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> FQLConfig:
+        """Build from :meth:`to_dict` output; unknown keys are an error (never silently dropped)."""
+        known = {field.name for field in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise FuzzyQError(f"unknown FQLConfig field(s) {unknown}; known: {sorted(known)}")
+        return cls(**values)
+
+
+class FuzzyQLearner:
+    """Fuzzy Q-learning of a :class:`ValueFunction` (paper eq. 4 and 7).
+
+    Parameters
+    ----------
+    value_function : ValueFunction
+        The representation learned in place (a ``RuleBase`` or a reduced rule base).
+    config : FQLConfig
+    rng : numpy.random.Generator, optional
+        Exploration randomness; ``numpy.random.default_rng(config.seed)`` when omitted.
+    """
+
+    def __init__(self, value_function: ValueFunction, config: FQLConfig | None = None,
+                 rng: np.random.Generator | None = None) -> None:
+        if not isinstance(value_function, ValueFunction):
+            raise FuzzyQError(f"{type(value_function).__name__} does not implement the ValueFunction protocol")
+        self.value_function = value_function
+        self.config = FQLConfig() if config is None else config
+        self.rng = np.random.default_rng(self.config.seed) if rng is None else rng
+        self.episode = 0
+        self.global_step = 0
+        self._step = self.config.step
+        self._trace_factor = self.config.discount * self.config.trace_decay
+        self._traces: list[list[Any]] = []
+
+    @property
+    def n_actions(self) -> int:
+        """U."""
+        return self.value_function.n_actions
+
+    @property
+    def epsilon(self) -> float:
+        """ε of the linear schedule at the current global step."""
+        config = self.config
+        if self.global_step >= config.epsilon_decay_steps:
+            return config.epsilon_end
+        fraction = self.global_step / config.epsilon_decay_steps
+        return config.epsilon_start + fraction * (config.epsilon_end - config.epsilon_start)
+
+    def q_values(self, state: np.ndarray) -> np.ndarray:
+        """Q̃(s, A_u) for all u, shape (U,)."""
+        vf = self.value_function
+        return vf.q_values(vf.firing(state))
+
+    def greedy_action(self, state: np.ndarray) -> int:
+        """Eq. 4: argmax_u Q̃(s, A_u), ties to the lowest index."""
+        return int(np.argmax(self.q_values(state)))
+
+    def action_value(self, action: int) -> float:
+        """The continuous action (core of A_u) that discrete action ``action`` stands for."""
+        return self.value_function.action_value(action)
+
+    def exploration_probabilities(self, q: np.ndarray) -> np.ndarray:
+        """The behaviour policy's probability of each action given Q̃(s, ·) of shape (U,)."""
+        if self.config.exploration == "boltzmann":
+            weights = np.exp((q - q.max()) / self.config.temperature)
+            return weights / weights.sum()
+        probabilities = np.full(q.size, self.epsilon / q.size)
+        probabilities[int(np.argmax(q))] += 1.0 - self.epsilon
+        return probabilities
+
+    def act(self, state: np.ndarray) -> int:
+        """Choose the behaviour action at ``state`` with the configured exploration (seeded Generator).
+
+        ε-greedy draws one uniform number, and a uniform action when it is below ε; Boltzmann samples the softmax.
+        A non-greedy choice cuts the eligibility traces (Watkins).
+        """
+        q = self.q_values(state)
+        greedy = int(np.argmax(q))
+        if self.config.exploration == "boltzmann":
+            cumulative = np.cumsum(np.exp((q - q[greedy]) / self.config.temperature))
+            action = min(int(np.searchsorted(cumulative, self.rng.random() * cumulative[-1], side="right")),
+                         q.size - 1)
+        elif self.rng.random() < self.epsilon:
+            action = int(self.rng.integers(q.size))
+        else:
+            action = greedy
+        if q[action] < q[greedy]:
+            self._traces.clear()
+        return action
+
+    def learn(self, state: np.ndarray, action: int, reward: float, next_state: np.ndarray, *,
+              terminated: bool, truncated: bool = False) -> float:
+        """Apply eq. 7 for the transition (s, u, g, s') and return the TD error δ.
+
+        ``terminated``: s' is terminal, no bootstrap. ``truncated``: the episode stops at s' for a time limit,
+        bootstrapped. Either ends the episode (counter, traces). Cost: two firings, two Q̃ evaluations and one update
+        of the 2^N firing rules (times the number of live trace entries when λ > 0).
+        """
+        if not 0 <= action < self.value_function.n_actions:
+            raise FuzzyQError(f"action {action!r} is not in 0..{self.value_function.n_actions - 1}")
+        if not math.isfinite(reward):
+            raise FuzzyQError(f"reward must be finite, got {reward!r}")
+        vf = self.value_function
+        firing = vf.firing(state)
+        target = reward
+        if not terminated:
+            target += self.config.discount * float(vf.q_values(vf.firing(next_state)).max())
+        td_error = target - float(vf.q_values(firing)[action])
+        if self._trace_factor:
+            self._traces.append([firing, action, 1.0])
+            for entry in self._traces:
+                vf.td_update(entry[0], entry[1], td_error * entry[2], self._step)
+                entry[2] *= self._trace_factor
+            self._traces = [entry for entry in self._traces if entry[2] >= self.config.trace_cutoff]
+        else:
+            vf.td_update(firing, action, td_error, self._step)
+        vf.visit(firing, action)
+        self.global_step += 1
+        if terminated or truncated:
+            self.end_episode()
+        return td_error
+
+    def end_episode(self) -> None:
+        """Count a finished episode and clear the eligibility traces (called by :meth:`learn` at terminal steps)."""
+        self.episode += 1
+        self._traces.clear()
