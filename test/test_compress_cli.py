@@ -1,0 +1,103 @@
+"""`fuzzy_q compress` end to end on a checkpoint written by a learner, and its refusals (exit 2, no traceback)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fuzzy_q_ros.checkpoint import load_learner, save_learner
+from fuzzy_q_ros.fuzzy_q_learning import FQLConfig, FuzzyQLearner
+from fuzzy_q_ros.hosvd import ReducedRuleBase
+from fuzzy_q_ros.rule_base import RuleBase
+from fuzzy_q_ros.ruspini import RuspiniPartition
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, FuzzyQLearner]:
+    """A learner trained on random transitions of a smooth reward over 4 dimensions x 3 sets x 5 actions."""
+    rng = np.random.default_rng(0)
+    partitions = [RuspiniPartition.uniform(0.0, 1.0, 3) for _ in range(4)]
+    rule_base = RuleBase(partitions, RuspiniPartition(np.linspace(-2.0, 2.0, 5)))
+    learner = FuzzyQLearner(rule_base, FQLConfig(seed=1))
+    state = rng.uniform(0.0, 1.0, 4)
+    for _ in range(3000):
+        action = learner.act(state)
+        following = np.clip(state + rng.normal(0.0, 0.1, 4), 0.0, 1.0)
+        reward = float(np.cos(action - 4.0 * state[0]) - state[1:].sum())
+        learner.learn(state, action, reward, following, terminated=False)
+        state = following
+    path = tmp_path_factory.mktemp("compress") / "full.npz"
+    save_learner(path, learner)
+    return path, learner
+
+
+def fuzzy_q(*args: str | Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.mark.parametrize("extra", [["--ranks", "2,2,2,2,3"], ["--tol", "0.5", "--snnn"], []])
+def test_compress_end_to_end(trained: tuple[Path, FuzzyQLearner], tmp_path: Path, extra: list[str]) -> None:
+    path, learner = trained
+    out = tmp_path / "reduced.npz"
+    result = fuzzy_q("compress", "--checkpoint", path, *extra, "--out", out, "--json")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    full = learner.value_function
+    assert [len(v) for v in report["singular_values"]] == list(full.shape)
+    assert report["stored_full"] == full.q.size
+    assert report["max_error"] <= report["error_bound"] + 1e-10
+    if extra[:1] == ["--ranks"]:
+        assert report["ranks"] == [2, 2, 2, 2, 3]
+        assert report["stored_reduced"] < report["stored_full"]
+    if not extra:
+        assert report["max_error"] <= 1e-10
+    if "--snnn" in extra:
+        assert all(c["row_sum_error"] <= 1e-12 and c["min_entry"] >= -1e-12 for c in report["partition_checks"])
+    assert report["error_bound"] <= 0.5 or extra[:1] != ["--tol"]
+    resumed = load_learner(out)
+    reduced = resumed.value_function
+    assert isinstance(reduced, ReducedRuleBase)
+    assert resumed.global_step == learner.global_step
+    assert list(reduced.ranks) == report["ranks"]
+    state = np.array([0.3, 0.7, 0.1, 0.9])
+    difference = np.abs(resumed.q_values(state) - learner.q_values(state)).max()
+    assert difference <= report["error_bound"] + 1e-10
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--ranks", "2,2"], "got 2 ranks"),
+        (["--ranks", "9,2,2,2,2"], "rank 9 of mode 0"),
+        (["--ranks", "a,b"], "comma-separated integers"),
+        (["--tol", "-1"], "tol must be"),
+        (["--tol", "nan"], "tol must be"),
+        (["--ranks", "2,2,2,2,2", "--tol", "0.1"], "either ranks or tol"),
+        (["--normal"], "--normal needs --snnn"),
+    ],
+)
+def test_bad_input_exits_2_with_a_message(trained: tuple[Path, FuzzyQLearner], tmp_path: Path, args: list[str],
+                                          message: str) -> None:
+    path, _ = trained
+    result = fuzzy_q("compress", "--checkpoint", path, *args, "--out", tmp_path / "x.npz", "--json")
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+    assert result.stdout == ""
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_missing_or_reduced_checkpoint_is_refused(trained: tuple[Path, FuzzyQLearner], tmp_path: Path) -> None:
+    result = fuzzy_q("compress", "--checkpoint", tmp_path / "absent.npz", "--out", tmp_path / "x.npz")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    path, _ = trained
+    reduced = tmp_path / "reduced.npz"
+    assert fuzzy_q("compress", "--checkpoint", path, "--out", reduced).returncode == 0
+    again = fuzzy_q("compress", "--checkpoint", reduced, "--out", tmp_path / "y.npz")
+    assert again.returncode == 2 and "needs 'full'" in again.stderr
