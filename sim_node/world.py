@@ -23,10 +23,11 @@ One step over ``control_period`` seconds:
    reinforcement signal;
 5. goal and collision terminate the episode; reaching ``step_limit`` steps truncates it (outcome ``"timeout"``).
 
-Ranges: an :class:`Observation` holds the measured distance clipped to ``[0, ray_range]`` and a boolean ``hits``
-mask (False: no return within range, the distance is then ``ray_range``); :attr:`Observation.scan_ranges` gives the
-REP 117 form (``+inf`` for no return) that ``/scan`` carries. Optional Gaussian range noise (``ray_noise_std``)
-applies to returns only and comes from the episode's seeded generator.
+Ranges are Bullet's convex ray casts: exact on flat faces, within about 5 mm on cylinders and rounded box corners
+(Bullet's collision margin). An :class:`Observation` holds the measured distance clipped to ``[0, ray_range]``
+and a boolean ``hits`` mask (False: no return within range, the distance is then ``ray_range``);
+:attr:`Observation.scan_ranges` gives the REP 117 form (``+inf`` for no return) that ``/scan`` carries. Optional
+Gaussian range noise (``ray_noise_std``) applies to returns only and comes from the episode's seeded generator.
 
 Determinism: ``reset(seed)`` draws the layout, start, goal and every noise sample from
 ``numpy.random.default_rng(seed)``, so the same seed and the same commands give the same episode bit for bit.
