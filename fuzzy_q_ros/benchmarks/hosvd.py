@@ -25,12 +25,19 @@ TARGETS = {"time_ratio_vs_tensorly": "<= 0.5", "max_error_diff_vs_tensorly": "<=
 
 
 def synthetic_rule_base(rng: np.random.Generator, sizes: tuple[int, ...], actions: int) -> np.ndarray:
-    """Smooth consequents (I_1, …, I_N, U) over states in [0, 1]^N: cos(heading − goal bearing)·(1 − mean) + noise."""
+    """Smooth consequents (I_1, …, I_N, U) over states in [0, 1]^N, plus noise.
+
+    Dimension 0 is the goal bearing (−2π/3 … 2π/3), dimensions 1 and 2 the clearance on the left and right: the
+    value of heading h is cos(h − bearing) scaled by the mean clearance, minus a penalty for heading toward a
+    near side; so the greedy heading varies over the state space.
+    """
     grids = np.meshgrid(*[np.linspace(0.0, 1.0, s) for s in sizes], indexing="ij")
     headings = np.linspace(-np.pi, np.pi, actions, endpoint=False)
-    bearing = np.pi * (2.0 * grids[0] - 1.0)
+    bearing = 4.0 * np.pi / 3.0 * (grids[0] - 0.5)
     clearance = sum(grids[1:]) / max(len(grids) - 1, 1)
-    q = np.stack([np.cos(h - bearing) * (0.5 + clearance) - 0.3 * (1.0 - clearance) ** 2 for h in headings], axis=-1)
+    q = np.stack([np.cos(h - bearing) * (0.5 + clearance)
+                  - 0.6 * (1.0 - grids[1]) * np.maximum(np.sin(h), 0.0)
+                  - 0.6 * (1.0 - grids[2]) * np.maximum(-np.sin(h), 0.0) for h in headings], axis=-1)
     return q + 0.02 * rng.standard_normal(q.shape)
 
 
@@ -91,23 +98,25 @@ def sweep(quick: bool) -> dict:
     exact = hosvd(q)
     full_values = exact.q_values_sparse(indices, weights)
     rows = []
-    for rank in (1, 2, 3):
-        for action_rank in (2, 4, 8):
-            ranks = (rank,) * len(sizes) + (action_rank,)
-            reduced = hosvd(q, ranks=ranks)
-            values = reduced.q_values_sparse(indices, weights)
-            cost = reduction_cost(q.shape, ranks)
-            rows.append({
-                "ranks": list(ranks),
-                "stored_full": cost.stored_full,
-                "stored_reduced": cost.stored_reduced,
-                "madds_full": cost.madds_full,
-                "madds_reduced": cost.madds_reduced,
-                "error_bound": reduced.error_bound,
-                "max_error_grid": float(np.max(np.abs(q - reduced.to_tensor()))),
-                "max_error_states": float(np.max(np.abs(values - full_values))),
-                "greedy_agreement": float(np.mean(values.argmax(axis=1) == full_values.argmax(axis=1))),
-            })
+    uniform = [{"ranks": (rank,) * len(sizes) + (action_rank,)} for rank in (1, 2, 3) for action_rank in (2, 4, 8)]
+    tolerances = [{"tol": fraction * exact.norm} for fraction in (0.02, 0.05, 0.1, 0.2)]
+    for choice in uniform + tolerances:
+        reduced = hosvd(q, **choice)
+        ranks = reduced.ranks
+        values = reduced.q_values_sparse(indices, weights)
+        cost = reduction_cost(q.shape, ranks)
+        rows.append({
+            "ranks": list(ranks),
+            "tol": choice.get("tol"),
+            "stored_full": cost.stored_full,
+            "stored_reduced": cost.stored_reduced,
+            "madds_full": cost.madds_full,
+            "madds_reduced": cost.madds_reduced,
+            "error_bound": reduced.error_bound,
+            "max_error_grid": float(np.max(np.abs(q - reduced.to_tensor()))),
+            "max_error_states": float(np.max(np.abs(values - full_values))),
+            "greedy_agreement": float(np.mean(values.argmax(axis=1) == full_values.argmax(axis=1))),
+        })
     return {"shape": list(q.shape), "rows": rows, "singular_values": [v.tolist() for v in exact.singular_values]}
 
 
