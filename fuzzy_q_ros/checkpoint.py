@@ -40,6 +40,7 @@ META_ENTRY = "_meta"
 VALUE_FUNCTION_KINDS = {
     "full": ("fuzzy_q_ros.rule_base", "RuleBase"),
     "reduced": ("fuzzy_q_ros.hosvd", "ReducedRuleBase"),
+    "reduced_learning": ("fuzzy_q_ros.reduced_learning", "ReducedValueFunction"),
 }
 """Checkpoint kind -> (module, class) whose ``from_checkpoint(arrays, meta, path)`` rebuilds the value function."""
 

@@ -95,7 +95,13 @@ class ErrorBand:
         return cls(lower, upper)
 
     def violation(self, error: np.ndarray, mode: int) -> np.ndarray:
-        """Per mode-``mode`` slice of ``error``: the largest distance outside the band (0 when inside)."""
+        """Per mode-``mode`` slice of ``error``: the largest distance outside the band (0 when inside).
+
+        A scalar band needs only each slice's extreme errors (two reductions, no temporary of ``error``'s size).
+        """
+        if self.lower.ndim == 0 and self.upper.ndim == 0:
+            low, high = _slice_extremes(error, mode)
+            return np.maximum(np.maximum(self.lower - low, high - self.upper), 0.0)
         try:
             lower = np.broadcast_to(self.lower, error.shape)
             upper = np.broadcast_to(self.upper, error.shape)
@@ -103,7 +109,7 @@ class ErrorBand:
             raise FuzzyQError(f"the error band {self.lower.shape} does not broadcast to A's shape {error.shape}") \
                 from exc
         outside = np.maximum(lower - error, error - upper).clip(min=0.0)
-        return unfold(outside, mode).max(axis=1, initial=0.0)
+        return outside.max(axis=_other_axes(error.ndim, mode))
 
 
 @dataclass(frozen=True)
@@ -205,7 +211,8 @@ class ModeAdapter:
         budget = A.shape[self.mode] if max_growth is None else max_growth
         grown = self._grow(A, projected, band, fit, budget) if grow_rank else 0
         accepted = np.flatnonzero(fit.violation == 0.0)
-        slice_errors = np.abs(unfold(fit.error, self.mode)).max(axis=1, initial=0.0)
+        low, high = _slice_extremes(fit.error, self.mode)
+        slice_errors = np.maximum(high, -low)
         rejected = tuple(
             RejectedSlice(int(i), float(slice_errors[i]), float(fit.violation[i]))
             for i in np.flatnonzero(fit.violation > 0.0)
@@ -235,11 +242,8 @@ class ModeAdapter:
         return scipy.linalg.cho_solve(factor, right.T).T
 
     def _slices(self, core: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        tensor = mode_product(core, rows, self.mode)
-        for k, basis in enumerate(self.bases):
-            if k != self.mode:
-                tensor = mode_product(tensor, basis, k)
-        return tensor
+        """The represented slices ``(core ×_n rows) ×_{k≠n} Z_k``."""
+        return multi_mode_product(core, [rows if k == self.mode else basis for k, basis in enumerate(self.bases)])
 
     def _grow(self, A: np.ndarray, projected: np.ndarray, band: ErrorBand, fit: _Fit, budget: int) -> int:
         """Grow mode n once per rejected direction (worst slice first) while growth helps and budget remains.
@@ -349,6 +353,16 @@ def _solve_other_modes(tensor: np.ndarray, grams: Sequence[np.ndarray], mode: in
         if k != mode:
             tensor = mode_product(tensor, scipy.linalg.solve(gram, np.eye(gram.shape[0]), assume_a="pos"), k)
     return tensor
+
+
+def _other_axes(order: int, mode: int) -> tuple[int, ...]:
+    return tuple(k for k in range(order) if k != mode)
+
+
+def _slice_extremes(error: np.ndarray, mode: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per mode-``mode`` slice the smallest and the largest entry of ``error``, shapes (I,)."""
+    axes = _other_axes(error.ndim, mode)
+    return error.min(axis=axes), error.max(axis=axes)
 
 
 def _pad_columns(matrix: np.ndarray, extra: int) -> np.ndarray:

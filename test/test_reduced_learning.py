@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fuzzy_q_ros.checkpoint import load_learner, save_learner
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.fuzzy_q_learning import FQLConfig, FuzzyQLearner, StepSize
 from fuzzy_q_ros.hosvd import hosvd, multi_mode_product
@@ -38,7 +39,8 @@ def test_reduced_learning_on_full_bases_equals_full_learning(trace_decay):
     config = FQLConfig(trace_decay=trace_decay, seed=3)
     learners = FuzzyQLearner(full, config), FuzzyQLearner(reduced, config)
     for state, action, reward, next_state, terminated, truncated in transitions(rng, 300):
-        errors = [learner.learn(state, action, reward, next_state, terminated, truncated) for learner in learners]
+        errors = [learner.learn(state, action, reward, next_state, terminated=terminated, truncated=truncated)
+                  for learner in learners]
         assert errors[0] == pytest.approx(errors[1], abs=1e-10)
         for learner in learners:
             learner.act(next_state)
@@ -114,8 +116,8 @@ def test_refinement_keeps_q_values_and_learning_continues(tmp_path: Path):
     value_function = ReducedValueFunction.from_reduced(hosvd(q, ranks=(2, 2, 2, 3)), PARTITIONS, ACTIONS,
                                                        growth_threshold=0.5)
     learner = FuzzyQLearner(value_function, FQLConfig(seed=1))
-    for transition in transitions(rng, 50):
-        learner.learn(*transition)
+    for state, action, reward, next_state, terminated, truncated in transitions(rng, 50):
+        learner.learn(state, action, reward, next_state, terminated=terminated, truncated=truncated)
     states = rng.uniform(-0.2, 1.2, size=(30, 3))
     before = np.array([learner.q_values(s) for s in states])
     value_function.refine(1, [0.1, 0.45])
@@ -123,10 +125,10 @@ def test_refinement_keeps_q_values_and_learning_continues(tmp_path: Path):
     np.testing.assert_allclose(np.array([learner.q_values(s) for s in states]), before, rtol=0, atol=1e-10)
     for basis in value_function.bases:
         np.testing.assert_allclose(basis.T @ basis, np.eye(basis.shape[1]), atol=1e-12)
-    for transition in transitions(rng, 50):
-        learner.learn(*transition)
-    arrays = value_function.checkpoint_arrays()
-    restored = ReducedValueFunction.from_checkpoint(arrays, value_function.checkpoint_meta(), tmp_path / "c.npz")
+    for state, action, reward, next_state, terminated, truncated in transitions(rng, 50):
+        learner.learn(state, action, reward, next_state, terminated=terminated, truncated=truncated)
+    restored = load_learner(save_learner(tmp_path / "reduced.npz", learner)).value_function
+    assert isinstance(restored, ReducedValueFunction)
     np.testing.assert_array_equal(restored.to_tensor(), value_function.to_tensor())
     assert restored.residual_norms == value_function.residual_norms
     assert restored.growths == value_function.growths
