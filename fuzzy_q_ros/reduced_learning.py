@@ -222,8 +222,13 @@ class ReducedValueFunction:
                               "counts would need a full-size tensor")
         scale = step.alpha * td_error
         vectors = [*self.reduced_memberships(firing), self.bases[-1][action]]
-        self.core += scale * _outer(vectors).reshape(self.core.shape)
-        self._accumulate(firing, action, vectors, scale)
+        prefixes, suffixes = [np.ones(1)], [np.ones(1)]
+        for vector, reverse in zip(vectors, reversed(vectors), strict=True):
+            prefixes.append(np.multiply.outer(prefixes[-1], vector).ravel())
+            suffixes.append(np.multiply.outer(reverse, suffixes[-1]).ravel())
+        self.core += scale * prefixes[-1].reshape(self.core.shape)
+        others = [np.multiply.outer(prefixes[mode], suffixes[-mode - 2]).ravel() for mode in range(len(vectors))]
+        self._accumulate(firing, action, vectors, others, scale)
         self.updates += 1
         if self.growth_threshold is not None:
             self._grow_where_needed()
@@ -293,8 +298,12 @@ class ReducedValueFunction:
         value_function.growths = [RankGrowth(int(u), int(m), int(r), float(n)) for u, m, r, n in meta["growths"]]
         return value_function
 
-    def _accumulate(self, firing: ReducedFiring, action: int, vectors: list[np.ndarray], scale: float) -> None:
-        """R_n += α δ · ρ_n ∘ (⊗_{k≠n} m_kʳ) for every mode whose basis does not span its space."""
+    def _accumulate(self, firing: ReducedFiring, action: int, vectors: list[np.ndarray], others: list[np.ndarray],
+                    scale: float) -> None:
+        """R_n += α δ · ρ_n ∘ (⊗_{k≠n} m_kʳ) for every mode whose basis does not span its space.
+
+        ``others[n]`` is the flattened ⊗_{k≠n} m_kʳ (from prefix and suffix outer products: 3 per mode, not N).
+        """
         for mode, basis in enumerate(self.bases):
             if basis.shape[1] == basis.shape[0]:
                 continue
@@ -306,8 +315,7 @@ class ReducedValueFunction:
             else:
                 membership[action] = 1.0
             residual = membership - basis @ vectors[mode]
-            others = _outer([v for k, v in enumerate(vectors) if k != mode])
-            self.residuals[mode] += scale * np.multiply.outer(residual, others)
+            self.residuals[mode] += np.multiply.outer(scale * residual, others[mode])
 
     def _transform_residual(self, other: int, mode: int, matrix: np.ndarray) -> np.ndarray:
         """R_other with its core coordinates of ``mode`` multiplied by ``matrix`` (r_new, r_old)."""
@@ -319,7 +327,7 @@ class ReducedValueFunction:
 
     def _grow_where_needed(self) -> None:
         for mode in range(len(self.bases)):
-            norm = float(np.linalg.norm(self.residuals[mode]))
+            norm = math.sqrt(float(np.vdot(self.residuals[mode], self.residuals[mode])))
             if norm > self.growth_threshold and self.ranks[mode] < self.max_ranks[mode]:
                 self._grow(mode, norm)
 
@@ -347,10 +355,3 @@ class ReducedValueFunction:
         self.version += 1
         self.growths.append(RankGrowth(self.updates, mode, self.ranks[mode], norm))
 
-
-def _outer(vectors: Sequence[np.ndarray]) -> np.ndarray:
-    """The flattened outer product v_1 ∘ v_2 ∘ …, shape (∏ len(v_k),)."""
-    result = np.ones(1)
-    for vector in vectors:
-        result = np.multiply.outer(result, vector).reshape(-1)
-    return result
