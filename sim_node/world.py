@@ -433,8 +433,13 @@ class World:
         half = self.config.arena_size / 2.0
         t = WALL_THICKNESS / 2.0
         shape = self._shape("box", (half + WALL_THICKNESS, t), OBSTACLE_HEIGHT)
-        for x, y, yaw in ((0.0, half + t, 0.0), (0.0, -half - t, 0.0), (half + t, 0.0, math.pi / 2.0),
-                          (-half - t, 0.0, math.pi / 2.0)):
+        self.walls = tuple(
+            (x, y, half + WALL_THICKNESS, t, yaw)
+            for x, y, yaw in ((0.0, half + t, 0.0), (0.0, -half - t, 0.0), (half + t, 0.0, math.pi / 2.0),
+                              (-half - t, 0.0, math.pi / 2.0))
+        )
+        """The four walls as ``(x, y, half_x, half_y, yaw)`` boxes (m, rad), their inner faces on the arena border."""
+        for x, y, _, _, yaw in self.walls:
             self._add_static(shape, x, y, yaw)
 
     def _build_obstacles(self, obstacles: tuple) -> None:

@@ -1,0 +1,193 @@
+"""`sim_node`: the navigation world (paper §3.3) as a ROS 2 node, a thin adapter over :class:`sim_node.world.World`.
+
+Topics follow the contract of README "Topics" (message building in :mod:`msg_tools.conversions`): every step
+publishes ``/scan``, ``/goal``, ``/fuzzy_q/step``, ``/fuzzy_q/pose`` and ``/clock`` with the same stamp
+``step_counter * control_period`` (exact integer ns; ``step_counter`` counts every applied command, across
+episodes, 0 for the first observation); every reset also publishes ``/fuzzy_q/arena``; ``/diagnostics`` carries
+the counters at 1 Hz (wall time). It subscribes ``/cmd_vel``.
+
+Modes (parameter ``mode``):
+
+- ``lockstep``: one step per received command. The first observation is published once at start-up (state topics
+  are TRANSIENT_LOCAL, so a learner that joins later still gets it). A command received after a terminal step starts
+  the next episode: its velocity is ignored and the reset observation is published. A rejected (non-finite) command
+  still produces exactly one step, with zero velocity, so the learner is never deadlocked; it is logged (throttled)
+  and counted.
+- ``realtime``: a timer at the control rate steps the world with the last command (zero until one arrives, zero
+  after a rejected one); after a terminal step the next tick resets.
+
+Parameters: every :class:`sim_node.world.WorldConfig` field under the same name and type, plus ``mode``. An
+invalid value stops the node at start-up with a message naming the parameter (exit status 2).
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import fields
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, Twist
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
+from visualization_msgs.msg import MarkerArray
+
+from fuzzy_q_ros.errors import FuzzyQError
+from msg_tools import conversions as cv
+from sim_node.layouts import Layout
+from sim_node.world import OBSTACLE_HEIGHT, World, WorldConfig
+
+MODES = ("lockstep", "realtime")
+DIAGNOSTICS_PERIOD_S = 1.0
+NODE_NAME = "sim_node"
+COUNTERS = ("commands", "rejected_non_finite", "clamped", "steps", "episodes", "goal", "collision", "timeout")
+
+
+def arena_of(layout: Layout, walls: tuple, goal_radius: float) -> cv.Arena:
+    """The episode's scene as a :class:`msg_tools.conversions.Arena` for ``/fuzzy_q/arena``."""
+    cylinders = [(o.x, o.y, o.half_extents[0]) for o in layout.obstacles if o.kind == "cylinder"]
+    boxes = [(o.x, o.y, *o.half_extents, o.yaw) for o in layout.obstacles if o.kind == "box"]
+    return cv.Arena(cylinders, boxes, walls, layout.goal, goal_radius, OBSTACLE_HEIGHT)
+
+
+class SimNode(Node):
+    """Steps a :class:`World` on ``/cmd_vel`` (lockstep) or on a timer (realtime) and publishes what it senses."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.mode = self._parameter("mode", "lockstep")
+        if self.mode not in MODES:
+            raise FuzzyQError(f"parameter mode must be one of {MODES}, got {self.mode!r}")
+        defaults = WorldConfig()
+        values = {field.name: self._parameter(field.name, getattr(defaults, field.name)) for field in fields(defaults)}
+        try:
+            self.config = WorldConfig(**values)
+        except FuzzyQError as error:
+            raise FuzzyQError(f"parameter {error}") from None
+        self.world = World(self.config)
+        self._period_ns = round(self.config.control_period * 1e9)
+        self._angle_min, self._angle_increment = cv.ring_angles(self.config.num_rays)
+        self.counters = dict.fromkeys(COUNTERS, 0)
+        self.step_counter = 0
+        self._terminal = False
+        self._command = (0.0, 0.0, 0.0)
+        self._scan_pub = self.create_publisher(LaserScan, cv.SCAN_TOPIC, cv.STATE_QOS)
+        self._goal_pub = self.create_publisher(LaserScan, cv.GOAL_TOPIC, cv.STATE_QOS)
+        self._step_pub = self.create_publisher(DiagnosticArray, cv.STEP_TOPIC, cv.STATE_QOS)
+        self._pose_pub = self.create_publisher(PoseStamped, cv.POSE_TOPIC, cv.STATE_QOS)
+        self._arena_pub = self.create_publisher(MarkerArray, cv.ARENA_TOPIC, cv.ARENA_QOS)
+        self._clock_pub = self.create_publisher(Clock, cv.CLOCK_TOPIC, cv.CLOCK_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
+        self.create_subscription(Twist, cv.CMD_VEL_TOPIC, self.on_command, cv.COMMAND_QOS)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
+        self._reset()
+        if self.mode == "realtime":
+            self.create_timer(self.config.control_period, self.on_tick)
+        self.get_logger().info(
+            f"{self.mode} world: layout {self.config.layout}, {self.config.num_rays} rays, seed {self.config.seed}"
+        )
+
+    def _parameter(self, name: str, default: object) -> object:
+        """Declare ``name`` with its typed default and return its value; a wrong type names the parameter."""
+        try:
+            return self.declare_parameter(name, default).value
+        except ParameterException as error:
+            raise FuzzyQError(f"parameter {name}: {error}") from None
+
+    def on_command(self, msg: Twist) -> None:
+        """A ``/cmd_vel`` command: the next step in lockstep mode, the held command in realtime mode."""
+        self.counters["commands"] += 1
+        try:
+            command = tuple(cv.decode_velocity(msg))
+        except FuzzyQError as error:
+            self.counters["rejected_non_finite"] += 1
+            self.get_logger().warning(f"rejected /cmd_vel, holding still: {error}", throttle_duration_sec=1.0)
+            command = (0.0, 0.0, 0.0)
+        if self.mode == "lockstep":
+            self.advance(command)
+        else:
+            self._command = command
+
+    def on_tick(self) -> None:
+        """Realtime mode: one step with the held command."""
+        self.advance(self._command)
+
+    def advance(self, command: tuple[float, float, float]) -> None:
+        """Apply one command: the next episode's reset after a terminal step, else one world step."""
+        self.step_counter += 1
+        if self._terminal:
+            self._reset()
+            return
+        obs, reward, terminated, truncated, info = self.world.step(command)
+        self.counters["steps"] += 1
+        self.counters["clamped"] += info["clamped"]
+        self._terminal = terminated or truncated
+        if self._terminal:
+            self.counters[info["outcome"]] += 1
+        self._publish(obs, info["outcome"], info["step"], reward, terminated=terminated, truncated=truncated)
+
+    def _reset(self) -> None:
+        obs = self.world.reset()
+        self._terminal = False
+        self.counters["episodes"] += 1
+        stamp_ns = self.step_counter * self._period_ns
+        self._arena_pub.publish(
+            cv.encode_arena(arena_of(self.world.layout, self.world.walls, self.config.goal_radius), stamp_ns)
+        )
+        self._publish(obs, "reset")
+
+    def _publish(
+        self, obs: object, outcome: str, step: int = 0, reward: float = 0.0, *, terminated: bool = False,
+        truncated: bool = False,
+    ) -> None:
+        stamp_ns = self.step_counter * self._period_ns
+        cfg = self.config
+        self._scan_pub.publish(
+            cv.encode_scan(
+                obs.scan_ranges, angle_min=self._angle_min, angle_increment=self._angle_increment, range_min=0.0,
+                range_max=cfg.ray_range, stamp_ns=stamp_ns, scan_time=cfg.control_period,
+            )
+        )
+        self._goal_pub.publish(
+            cv.encode_goal(obs.goal_bearing, obs.goal_distance, range_max=cfg.arena_diagonal, stamp_ns=stamp_ns)
+        )
+        self._step_pub.publish(
+            cv.encode_step(cv.StepStatus(outcome, self.world.episode, step, reward, terminated, truncated, stamp_ns))
+        )
+        x, y, yaw = obs.pose
+        self._pose_pub.publish(cv.encode_pose(x, y, yaw, stamp_ns))
+        self._clock_pub.publish(Clock(clock=cv.ns_to_stamp(stamp_ns)))
+
+    def publish_diagnostics(self) -> None:
+        """The counters on ``/diagnostics`` (status ``sim_node``, message = mode)."""
+        stamp_ns = self.step_counter * self._period_ns
+        self._diagnostics_pub.publish(cv.encode_counters(NODE_NAME, self.counters, stamp_ns, self.mode))
+
+    def destroy_node(self) -> None:
+        self.world.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console script ``sim_node``: spin a :class:`SimNode`; an invalid parameter exits with status 2."""
+    rclpy.init(args=args)
+    try:
+        node = SimNode()
+    except FuzzyQError as error:
+        rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid configuration: {error}")
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
