@@ -1,0 +1,168 @@
+"""sim_node over real DDS in a separate process: lockstep counts, stamp pairing, /clock, rejection, bad parameters."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PoseStamped, Twist  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.task import Future  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import LaserScan  # noqa: E402
+
+from fuzzy_q_ros.errors import FuzzyQError  # noqa: E402
+from msg_tools import conversions as cv  # noqa: E402
+from sim_node.node import SimNode  # noqa: E402
+
+pytestmark = pytest.mark.ros
+CONFIG = Path(__file__).resolve().parents[1] / "config" / "sim_node.yaml"
+PERIOD_NS = 100_000_000
+TIMEOUT_S = 30.0
+
+
+class Probe:
+    """Subscribes to the sim's topics in a test-owned node and resolves futures when a condition holds."""
+
+    def __init__(self, context: object) -> None:
+        self.node = rclpy.create_node("sim_probe", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.messages: dict[str, list] = {name: [] for name in ("scan", "goal", "step", "pose", "clock", "diag")}
+        self._waiters: list[tuple[Callable[[], bool], Future]] = []
+        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        for name, kind, topic, qos in (
+            ("scan", LaserScan, cv.SCAN_TOPIC, cv.STATE_QOS),
+            ("goal", LaserScan, cv.GOAL_TOPIC, cv.STATE_QOS),
+            ("step", DiagnosticArray, cv.STEP_TOPIC, cv.STATE_QOS),
+            ("pose", PoseStamped, cv.POSE_TOPIC, cv.STATE_QOS),
+            ("clock", Clock, cv.CLOCK_TOPIC, reliable),
+            ("diag", DiagnosticArray, cv.DIAGNOSTICS_TOPIC, reliable),
+        ):
+            self.node.create_subscription(kind, topic, lambda msg, name=name: self._on(name, msg), qos)
+        self.commands = self.node.create_publisher(Twist, cv.CMD_VEL_TOPIC, cv.COMMAND_QOS)
+
+    def _on(self, name: str, msg: object) -> None:
+        self.messages[name].append(msg)
+        for predicate, future in self._waiters:
+            if not future.done() and predicate():
+                future.set_result(True)
+
+    def wait(self, predicate: Callable[[], bool], what: str) -> None:
+        future = Future()
+        self._waiters.append((predicate, future))
+        if predicate():
+            future.set_result(True)
+        self.executor.spin_until_future_complete(future, timeout_sec=TIMEOUT_S)
+        self._waiters.remove((predicate, future))
+        assert future.done(), f"timed out after {TIMEOUT_S} s waiting for {what}"
+
+    def wait_matched(self) -> None:
+        deadline = time.monotonic() + TIMEOUT_S
+        while self.commands.get_subscription_count() == 0:
+            assert time.monotonic() < deadline, "sim_node never subscribed to /cmd_vel"
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def twist(vx: float, vy: float = 0.0) -> Twist:
+    msg = Twist()
+    msg.linear.x, msg.linear.y = vx, vy
+    return msg
+
+
+def test_lockstep_over_dds_pairs_every_step_and_rejects_non_finite(ros_context: object) -> None:
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "sim_node.node", "--ros-args", "--params-file", str(CONFIG),
+         "-p", "layout:=corridor", "-p", "seed:=5", "-p", "random_start_yaw:=false"],
+        stderr=subprocess.PIPE, text=True,
+    )
+    probe = Probe(ros_context)
+    n = 20
+    try:
+        probe.wait(lambda: len(probe.messages["scan"]) >= 1, "the first (latched) observation")
+        probe.wait_matched()
+        for i in range(n):
+            probe.commands.publish(twist(0.1))
+            probe.wait(lambda i=i: len(probe.messages["scan"]) >= i + 2 and len(probe.messages["step"]) >= i + 2,
+                       f"the scan of command {i + 1}")
+        probe.wait(lambda: len(probe.messages["goal"]) >= n + 1 and len(probe.messages["pose"]) >= n + 1,
+                   "goals and poses")
+        scans = [cv.decode_scan(m, expected_beams=16) for m in probe.messages["scan"]]
+        assert len(scans) == n + 1, "exactly one scan per command after the first observation"
+        assert [s.stamp_ns for s in scans] == [k * PERIOD_NS for k in range(n + 1)]
+        goals = {g.stamp_ns: g for g in map(cv.decode_goal, probe.messages["goal"])}
+        steps = {s.stamp_ns: s for s in map(cv.decode_step, probe.messages["step"])}
+        assert set(goals) == set(steps) == {s.stamp_ns for s in scans}
+        assert steps[0].outcome == "reset" and steps[0].step == 0 and steps[0].reward == 0.0
+        for k in range(1, n + 1):
+            status = steps[k * PERIOD_NS]
+            assert (status.outcome, status.episode, status.step) == ("running", 0, k)
+            assert status.reward == pytest.approx(0.1 * (goals[(k - 1) * PERIOD_NS].distance
+                                                         - goals[k * PERIOD_NS].distance) - 0.002, abs=1e-6)
+        assert scans[0].angle_min == pytest.approx(-math.pi) and scans[0].range_max == pytest.approx(4.0)
+        probe.wait(lambda: probe.messages["clock"] and
+                   cv.stamp_to_ns(probe.messages["clock"][-1].clock) == n * PERIOD_NS, "/clock at N periods")
+
+        bad = twist(math.nan)
+        probe.commands.publish(bad)
+        probe.wait(lambda: len(probe.messages["pose"]) >= n + 2, "the step of the rejected command")
+        held, before = (cv.decode_pose(p) for p in probe.messages["pose"][-1:-3:-1])
+        assert (held.x, held.y) == (before.x, before.y) and held.stamp_ns == (n + 1) * PERIOD_NS
+
+        def counters() -> dict[str, int]:
+            return cv.decode_counters(probe.messages["diag"][-1]).get("sim_node", {}) if probe.messages["diag"] else {}
+
+        probe.wait(lambda: counters().get("rejected_non_finite") == 1, "/diagnostics counting the rejection")
+        assert counters()["commands"] == n + 1 and counters()["steps"] == n + 1 and counters()["clamped"] == 0
+    finally:
+        probe.close()
+        sim.terminate()
+        _, stderr = sim.communicate(timeout=15)
+    assert "rejected /cmd_vel" in stderr
+
+
+@pytest.mark.parametrize(
+    ("argument", "name"), [("num_rays:=0", "num_rays"), ("mode:=sideways", "mode"), ("max_speed:=fast", "max_speed")]
+)
+def test_invalid_parameter_exits_non_zero_naming_it(argument: str, name: str) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "sim_node.node", "--ros-args", "-p", argument],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert done.returncode == 2
+    assert f"parameter {name}" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_command_after_terminal_step_starts_the_next_episode(ros_context: object) -> None:
+    overrides = [Parameter(name, value=value) for name, value in (("step_limit", 2), ("layout", "empty"),
+                                                                  ("max_speed", 1.0))]
+    node = SimNode(context=ros_context, parameter_overrides=overrides)
+    try:
+        first = node.world.episode_seed
+        node.on_command(twist(5.0))
+        node.on_command(twist(0.0))
+        assert node.counters["timeout"] == 1 and node.counters["clamped"] == 1 and node.world.step_index == 2
+        node.on_command(twist(0.3))
+        assert node.world.episode == 1 and node.world.step_index == 0 and node.world.episode_seed != first
+        assert node.step_counter == 3 and node.counters["steps"] == 2 and node.counters["episodes"] == 2
+    finally:
+        node.destroy_node()
+
+
+def test_wrong_parameter_type_in_process_is_a_fuzzy_q_error(ros_context: object) -> None:
+    with pytest.raises(FuzzyQError, match="parameter goal_radius"):
+        SimNode(context=ros_context, parameter_overrides=[Parameter("goal_radius", value=-0.1)])
