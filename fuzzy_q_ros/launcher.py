@@ -1,0 +1,229 @@
+"""Process management for the training graph, without ROS: start each node as its own process, stop them cleanly.
+
+Each node runs as ``sys.executable -m <module> --ros-args --params-file <config yaml> -p name:=value ...`` so it
+works from a pip install and from the source tree alike, with stdout and stderr going to ``<log_dir>/<name>.log``.
+The caller hands in the environment of a private domain (``fuzzy_q_ros.ros_domain.reserve_domain().env()``), so
+the children discover only each other, on loopback.
+
+Children run in their own session: a Ctrl-C in the terminal reaches the launcher only, which then stops them in
+order (:meth:`Graph.stop`: SIGINT, wait, then SIGTERM, then SIGKILL). :meth:`Graph.check` turns a child that
+exited on its own into a :class:`NodeExitedError` error naming the node, its exit code and the tail of its log.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+import yaml
+
+from fuzzy_q_ros.errors import FuzzyQError
+
+PACKAGE = "fuzzy_q_ros"
+NODE_MODULES = {
+    "sim_node": "sim_node.node",
+    "learner_node": "fuzzy_q_ros.learner_node",
+    "monitor_node": "fuzzy_q_ros.monitor_node",
+}
+"""Node name -> the module whose ``main()`` runs it (``python -m`` works for each)."""
+LOG_TAIL_LINES = 20
+
+ParameterValue = bool | int | float | str
+
+
+class NodeExitedError(FuzzyQError):
+    """A node process ended while the graph should have been running."""
+
+
+def config_dir() -> Path:
+    """The directory of the node config files: the source tree's ``config/`` when running from a checkout or an
+    editable install, else the installed ``share/fuzzy_q_ros/config`` (ament index, then ``sys.prefix``)."""
+    candidates = [Path(__file__).resolve().parents[1] / "config"]
+    with contextlib.suppress(ImportError, LookupError, OSError):
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.append(Path(get_package_share_directory(PACKAGE)) / "config")
+    candidates.append(Path(sys.prefix) / "share" / PACKAGE / "config")
+    found = next((candidate for candidate in candidates if candidate.is_dir()), None)
+    if found is not None:
+        return found
+    raise FuzzyQError(f"no config directory found; looked in {', '.join(str(c) for c in candidates)}")
+
+
+def format_parameter(value: ParameterValue) -> str:
+    """A value as the YAML text of a ``-p name:=value`` override that rcl parses back to the same type."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise FuzzyQError(f"a parameter override must be finite, got {value}")
+        text = repr(value)
+        mantissa, e, exponent = text.partition("e")
+        return f"{mantissa}.0{e}{exponent}" if e and "." not in mantissa else text
+    if isinstance(value, str):
+        try:
+            plain = bool(value) and isinstance(yaml.safe_load(value), str)
+        except yaml.YAMLError:
+            plain = False
+        return value if plain else "'" + value.replace("'", "''") + "'"
+    raise FuzzyQError(f"a parameter override must be a bool, int, float or str, got {type(value).__name__}")
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node process: its name (a key of :data:`NODE_MODULES` or any module), its config file and overrides."""
+
+    name: str
+    module: str
+    params_file: Path | None = None
+    overrides: Mapping[str, ParameterValue] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, name: str, **overrides: ParameterValue) -> NodeSpec:
+        """The spec of a graph node with its installed or source ``config/<name>.yaml`` and ``overrides``."""
+        if name not in NODE_MODULES:
+            raise FuzzyQError(f"unknown node {name!r}; known: {', '.join(NODE_MODULES)}")
+        params = config_dir() / f"{name}.yaml"
+        if not params.is_file():
+            raise FuzzyQError(f"the config file of {name} is missing: {params}")
+        return cls(name, NODE_MODULES[name], params, dict(overrides))
+
+    def command(self) -> list[str]:
+        """The child's argv: ``python -m module --ros-args [--params-file F] [-p name:=value ...]``."""
+        argv = [sys.executable, "-m", self.module, "--ros-args"]
+        if self.params_file is not None:
+            argv += ["--params-file", str(self.params_file)]
+        for name, value in self.overrides.items():
+            argv += ["-p", f"{name}:={format_parameter(value)}"]
+        return argv
+
+
+def log_tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
+    """The last ``lines`` lines of a log file ('' if it does not exist)."""
+    try:
+        text = path.read_text(errors="replace")
+    except FileNotFoundError:
+        return ""
+    return "\n".join(text.rstrip().splitlines()[-lines:])
+
+
+def describe_exit(code: int) -> str:
+    """``exit code 2`` or ``killed by SIGKILL`` for a Popen return code."""
+    if code < 0:
+        with contextlib.suppress(ValueError):
+            return f"killed by {signal.Signals(-code).name}"
+        return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+@dataclass
+class Child:
+    """A started node process and its log."""
+
+    spec: NodeSpec
+    process: subprocess.Popen
+    log_path: Path
+    log: IO[bytes]
+
+
+class Graph:
+    """Node processes started together on one environment and stopped together; a context manager.
+
+    ``env`` (e.g. the private domain's variables) is laid over ``os.environ`` for every child.
+    """
+
+    def __init__(self, specs: Sequence[NodeSpec], log_dir: Path, env: Mapping[str, str]) -> None:
+        names = [spec.name for spec in specs]
+        if len(set(names)) != len(names):
+            raise FuzzyQError(f"node names must be unique, got {names}")
+        self.specs = list(specs)
+        self.log_dir = Path(log_dir)
+        self.env = {**os.environ, **env}
+        self.children: list[Child] = []
+
+    def start(self) -> None:
+        """Start every node; their output goes to ``<log_dir>/<name>.log`` (overwritten)."""
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        for spec in self.specs:
+            log_path = self.log_dir / f"{spec.name}.log"
+            log = log_path.open("wb")
+            process = subprocess.Popen(
+                spec.command(),
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=self.env,
+                start_new_session=True,
+            )
+            self.children.append(Child(spec, process, log_path, log))
+
+    def __enter__(self) -> Graph:
+        self.start()
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop()
+
+    def pids(self) -> dict[str, int]:
+        """Node name -> process id."""
+        return {child.spec.name: child.process.pid for child in self.children}
+
+    def check(self) -> None:
+        """Raise :class:`NodeExitedError` (after stopping the others) if any node process has ended."""
+        for child in self.children:
+            code = child.process.poll()
+            if code is not None:
+                self.stop()
+                raise NodeExitedError(self.exit_report(child, code, "ended while the graph was running"))
+
+    def exit_report(self, child: Child, code: int, what: str) -> str:
+        """A message naming the node, how it ended and the tail of its log."""
+        tail = log_tail(child.log_path)
+        body = f"\n{tail}" if tail else " (its log is empty)"
+        return f"{child.spec.name} {what} ({describe_exit(code)}); last lines of {child.log_path}:{body}"
+
+    def stop(self, timeout: float = 15.0, kill_timeout: float = 5.0) -> dict[str, int]:
+        """Stop every node still running: SIGINT, wait up to ``timeout`` s, then SIGTERM, wait ``kill_timeout`` s,
+        then SIGKILL. Returns node name -> return code (negative: the signal that ended it). Idempotent."""
+        self._signal_all(signal.SIGINT)
+        if self._wait_all(timeout):
+            self._signal_all(signal.SIGTERM)
+            if self._wait_all(kill_timeout):
+                self._signal_all(signal.SIGKILL)
+                self._wait_all(kill_timeout)
+        for child in self.children:
+            child.log.close()
+        return {child.spec.name: child.process.returncode for child in self.children}
+
+    def stop_checked(self, timeout: float = 15.0) -> dict[str, int]:
+        """:meth:`stop`, then raise :class:`NodeExitedError` for the first node that did not exit with code 0."""
+        codes = self.stop(timeout)
+        for child in self.children:
+            if codes[child.spec.name] != 0:
+                raise NodeExitedError(self.exit_report(child, codes[child.spec.name], "did not stop cleanly"))
+        return codes
+
+    def _signal_all(self, signum: int) -> None:
+        for child in self.children:
+            if child.process.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    child.process.send_signal(signum)
+
+    def _wait_all(self, timeout: float) -> bool:
+        """Wait until every child has exited or ``timeout`` s passed; True if some are still running."""
+        deadline = time.monotonic() + timeout
+        for child in self.children:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                child.process.wait(timeout=max(0.0, deadline - time.monotonic()))
+        return any(child.process.poll() is None for child in self.children)

@@ -1,0 +1,130 @@
+"""The launcher over real node processes: parameter formatting, a child's death reported with its log, a clean
+SIGINT stop, and children isolated on the private domain they were given."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.launcher import Graph, NodeExitedError, NodeSpec, config_dir, describe_exit, format_parameter
+from fuzzy_q_ros.ros_domain import reserve_domain
+
+rclpy = pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.task import Future  # noqa: E402
+
+from msg_tools import conversions as cv  # noqa: E402
+
+
+@pytest.mark.parametrize("value", [True, False, 0, -7, 0.1, 1e-05, 3.0, "random", "/tmp/a b.rrd", "", "1.5", "true",
+                                   "it's", "a: b"])
+def test_parameter_overrides_parse_back_to_the_same_value(value: object) -> None:
+    parsed = yaml.safe_load(format_parameter(value))
+    assert parsed == value
+    assert type(parsed) is type(value)
+
+
+def test_bad_overrides_and_names_are_refused() -> None:
+    with pytest.raises(FuzzyQError, match="finite"):
+        format_parameter(float("nan"))
+    with pytest.raises(FuzzyQError, match="bool, int, float or str"):
+        format_parameter([1, 2])
+    with pytest.raises(FuzzyQError, match="unknown node"):
+        NodeSpec.of("planner_node")
+    with pytest.raises(FuzzyQError, match="unique"):
+        Graph([NodeSpec.of("sim_node"), NodeSpec.of("sim_node")], Path("."), {})
+
+
+def test_command_uses_this_interpreter_and_the_config_file() -> None:
+    spec = NodeSpec.of("sim_node", seed=3, layout="empty")
+    assert spec.command() == [
+        sys.executable, "-m", "sim_node.node", "--ros-args", "--params-file", str(config_dir() / "sim_node.yaml"),
+        "-p", "seed:=3", "-p", "layout:=empty",
+    ]
+    assert describe_exit(-signal.SIGKILL) == "killed by SIGKILL"
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_child_that_dies_is_reported_and_the_others_stopped(tmp_path: Path) -> None:
+    lease = reserve_domain()
+    graph = Graph(
+        [NodeSpec.of("monitor_node", recording_path="", serve_web_viewer=False), NodeSpec.of("sim_node", mode="warp")],
+        tmp_path,
+        lease.env(),
+    )
+    graph.start()
+    try:
+        sim = next(child for child in graph.children if child.spec.name == "sim_node")
+        sim.process.wait(timeout=60)
+        with pytest.raises(NodeExitedError) as raised:
+            graph.check()
+    finally:
+        graph.stop()
+        lease.release()
+    message = str(raised.value)
+    assert message.startswith("sim_node ended while the graph was running (exit code 2)")
+    assert "parameter mode must be one of" in message
+    assert str(tmp_path / "sim_node.log") in message
+    monitor = next(child for child in graph.children if child.spec.name == "monitor_node")
+    assert monitor.process.returncode is not None, "the surviving node was left running"
+
+
+def _diagnostics_from(context: object, names: set[str], timeout: float) -> set[str]:
+    """The names of the nodes whose /diagnostics reached a node on ``context`` within ``timeout`` s."""
+    node = rclpy.create_node("launcher_probe", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    seen: set[str] = set()
+    done: Future = Future(executor=executor)
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        seen.update(status.name for status in msg.status)
+        if names <= seen and not done.done():
+            done.set_result(True)
+
+    node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, on_diagnostics, cv.DIAGNOSTICS_QOS)
+    try:
+        executor.spin_until_future_complete(done, timeout_sec=timeout)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    return seen
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_children_live_on_their_private_domain_and_stop_cleanly(ros_context: object, tmp_path: Path) -> None:
+    lease = reserve_domain()
+    session_domain = ros_context.get_domain_id()
+    assert lease.domain_id != session_domain
+    recording = tmp_path / "run.rrd"
+    graph = Graph([NodeSpec.of("sim_node"), NodeSpec.of("monitor_node", recording_path=str(recording))], tmp_path,
+                  lease.env())
+    private = rclpy.context.Context()
+    rclpy.init(context=private, domain_id=lease.domain_id)
+    try:
+        graph.start()
+        assert _diagnostics_from(private, {"sim_node", "monitor_node"}, 60.0) >= {"sim_node", "monitor_node"}
+        assert not _diagnostics_from(ros_context, {"sim_node"}, 2.5) & {"sim_node", "monitor_node"}
+        for pid in graph.pids().values():
+            environ = dict(
+                entry.split("=", 1) for entry in Path(f"/proc/{pid}/environ").read_text().split("\0") if "=" in entry
+            )
+            assert environ.get("ROS_DOMAIN_ID") == str(lease.domain_id), sorted(environ)
+            assert environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+        graph.check()
+        codes = graph.stop_checked()
+    finally:
+        graph.stop()
+        rclpy.try_shutdown(context=private)
+        lease.release()
+    assert codes == {"sim_node": 0, "monitor_node": 0}
+    assert recording.stat().st_size > 0
+    assert "recording to" in (tmp_path / "monitor_node.log").read_text()
