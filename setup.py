@@ -47,6 +47,7 @@ setup(
         "console_scripts": [
             "fuzzy_q = fuzzy_q_ros.cli:main",
             "monitor_node = fuzzy_q_ros.monitor_node:main",
+            "learner_node = fuzzy_q_ros.learner_node:main",
             "sim_node = sim_node.node:main",
         ],
     },

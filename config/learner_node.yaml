@@ -1,0 +1,36 @@
+# learner_node: fuzzy Q-learning on the sim's topics. Load with `--ros-args --params-file config/learner_node.yaml`.
+learner_node:
+  ros__parameters:
+    mode: "train"                        # train (eq. 7, epsilon-greedy) | eval (greedy, no learning)
+    rule_base: "full"                    # full | reduced (HOSVD of the full one with reduction_ranks, or a reduced checkpoint)
+    checkpoint_in: ""                    # resume from this checkpoint ("" = fresh rule base); required in eval mode
+    checkpoint_out: "fuzzy_q_checkpoint.npz"  # written every checkpoint_every_episodes and at shutdown (train mode; "" = never)
+    checkpoint_every_episodes: 1000      # 0 = only at shutdown
+    reduce_every_episodes: 1000          # HOSVD + /fuzzy_q/singular_values + /fuzzy_q/reduction every N episodes (0 = never)
+    reduction_ranks: [3, 3, 3, 3, 3, 3, 3, 3, 4, 5, 16]  # per mode: 8 sectors, goal distance, memory, action
+    num_rays: 16                         # expected /scan beams; other lengths are rejected
+    pairing_window: 8                    # incomplete steps kept while waiting for their other messages
+    latency_window: 1000                 # steps of the decision-latency percentiles on /diagnostics
+    rolling_window: 200                  # episodes of the rolling rates on /fuzzy_q/episode
+    # state design (fuzzy_q_ros/state.py); must match checkpoint_in
+    sectors: 8                           # goal-aligned clearance sectors
+    clearance_centres: [0.0, 0.5, 2.0]   # m
+    distance_centres: [0.0, 0.3, 1.0, 3.0]  # m
+    memory: true                         # previous heading relative to the goal bearing as a state dimension
+    memory_centres: [-3.141592653589793, -1.5707963267948966, 0.0, 1.5707963267948966, 3.141592653589793]
+    actions: 16                          # goal-relative headings
+    robot_radius: 0.2                    # m, subtracted from the ranges
+    max_speed: 2.5                       # m/s of every action
+    # fuzzy Q-learning (FQLConfig)
+    discount: 0.95
+    step_size: 0.2
+    step_size_schedule: "constant"       # constant | visits (alpha / (1 + n)^exponent per rule-action)
+    step_size_exponent: 0.6
+    exploration: "epsilon"               # epsilon | boltzmann
+    epsilon_start: 0.3
+    epsilon_end: 0.05
+    epsilon_decay_steps: 250000          # linear decay; half of the default 500k-step run
+    temperature: 0.05
+    trace_decay: 0.0
+    trace_cutoff: 0.01
+    seed: 0                              # exploration seed

@@ -1,0 +1,362 @@
+"""`learner_node`: fuzzy Q-learning (paper eq. 4-7) on the sim's topics, a thin adapter over
+:class:`fuzzy_q_ros.training.NavigationAgent`.
+
+Pairing. ``/scan``, ``/goal`` and ``/fuzzy_q/step`` of one step carry the same stamp; messages are kept in a dict
+keyed by ``stamp_ns`` and a step is processed when all three have arrived. A message whose stamp is not newer than
+the last processed step is *stale*: counted and dropped. When a step is processed, the incomplete entries older than
+it can never be used (their step is over): they are counted as *unpaired* and dropped, as are the oldest entries when
+more than ``pairing_window`` steps are pending. Nothing is guessed.
+
+Per step: ``reset`` starts an episode (state, first action); any other outcome is the transition from the previous
+step: in ``train`` mode eq. 7 learns it (``terminated`` not bootstrapped, ``truncated`` bootstrapped), in ``eval``
+mode nothing is learned and actions are greedy. The command goes out on ``/cmd_vel``; after a terminal step a zero
+command is sent, which in lockstep asks the sim for the next episode. The first command waits until ``/cmd_vel`` has
+a matched subscription. Episodes are reported on ``/fuzzy_q/episode``; every ``reduce_every_episodes`` episodes the
+rule base is reduced by HOSVD (Method 1, :func:`fuzzy_q_ros.hosvd.reduce_rule_base` with ``reduction_ranks``) and
+the singular values of every mode and the Remark 2 error bound are published. Counters (steps, episodes, stale,
+unpaired, rejected messages by topic and reason) and the decision latency (from the message that completes a step to
+the published Twist, p50/p99 in µs over the last ``latency_window`` steps) go to ``/diagnostics`` at 1 Hz.
+
+Bad input (wrong beam count, NaN ranges, malformed scans, a goal with no beam, malformed step statuses) is rejected
+with a logged (throttled) reason and a counter; the node keeps running. A parameter of the wrong type or value, or an
+undeclared one, stops the node at start-up with a message naming it (exit status 2).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import Counter, deque
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Float64MultiArray
+
+from fuzzy_q_ros.checkpoint import load_learner, save_learner
+from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.fuzzy_q_learning import FQLConfig, FuzzyQLearner
+from fuzzy_q_ros.hosvd import ReducedRuleBase, reduce_rule_base
+from fuzzy_q_ros.reduced_learning import ReducedValueFunction
+from fuzzy_q_ros.rule_base import RuleBase
+from fuzzy_q_ros.state import StateDesign
+from fuzzy_q_ros.training import EpisodeStats, NavigationAgent, learner_config
+from msg_tools import conversions as cv
+
+NODE_NAME = "learner_node"
+MODES = ("train", "eval")
+RULE_BASES = ("full", "reduced")
+DEFAULT_STEPS = 500_000
+DEFAULT_RANKS = [3, 3, 3, 3, 3, 3, 3, 3, 4, 5, 16]
+DIAGNOSTICS_PERIOD_S = 1.0
+MATCH_POLL_S = 0.01
+ZERO = (0.0, 0.0, 0.0)
+
+
+class LearnerNode(Node):
+    """Pairs the step topics, learns or acts, publishes commands, episodes, reductions and diagnostics."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        p = self._parameter
+        self.mode = p("mode", "train")
+        self.rule_base_kind = p("rule_base", "full")
+        self.checkpoint_in = p("checkpoint_in", "")
+        self.checkpoint_out = p("checkpoint_out", "fuzzy_q_checkpoint.npz")
+        self.checkpoint_every = p("checkpoint_every_episodes", 1000)
+        self.reduce_every = p("reduce_every_episodes", 1000)
+        self.ranks = tuple(p("reduction_ranks", DEFAULT_RANKS))
+        self.expected_beams = p("num_rays", 16)
+        self.pairing_window = p("pairing_window", 8)
+        self.latency_window = p("latency_window", 1000)
+        window = p("rolling_window", 200)
+        defaults = StateDesign()
+        design_values = {
+            "sectors": p("sectors", defaults.sectors),
+            "clearance_centres": p("clearance_centres", list(defaults.clearance_centres)),
+            "distance_centres": p("distance_centres", list(defaults.distance_centres)),
+            "memory": p("memory", defaults.memory),
+            "memory_centres": p("memory_centres", list(defaults.memory_centres)),
+            "actions": p("actions", defaults.actions),
+            "robot_radius": p("robot_radius", defaults.robot_radius),
+            "max_speed": p("max_speed", defaults.max_speed),
+        }
+        fql_defaults = learner_config(DEFAULT_STEPS)
+        fql_values = {name: p(name, value) for name, value in fql_defaults.to_dict().items()}
+        self._check_undeclared()
+        self._check_choices()
+        try:
+            self.design = StateDesign(**design_values)
+            fql = FQLConfig(**fql_values)
+            self.stats = EpisodeStats(window)
+        except FuzzyQError as error:
+            raise FuzzyQError(f"parameter {str(error).removeprefix('StateDesign.').removeprefix('FQLConfig.')}") \
+                from None
+        self.learner = self._make_learner(fql)
+        self.agent = NavigationAgent(self.learner, self.design, learn=self.mode == "train")
+        self.pending: dict[int, list] = {}
+        self.last_stamp = -1
+        self.counters: Counter[str] = Counter()
+        self.latencies: deque[float] = deque(maxlen=self.latency_window)
+        self.matched = False
+        self.held: tuple[float, float, float] | None = None
+        self.episodes_done = 0
+        self._cmd_pub = self.create_publisher(Twist, cv.CMD_VEL_TOPIC, cv.COMMAND_QOS)
+        self._episode_pub = self.create_publisher(DiagnosticArray, cv.EPISODE_TOPIC, cv.STATE_QOS)
+        self._sv_pub = self.create_publisher(Float64MultiArray, cv.SINGULAR_VALUES_TOPIC, cv.STATE_QOS)
+        self._reduction_pub = self.create_publisher(DiagnosticArray, cv.REDUCTION_TOPIC, cv.STATE_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
+        self.create_subscription(LaserScan, cv.SCAN_TOPIC, self.on_scan, cv.STATE_QOS)
+        self.create_subscription(LaserScan, cv.GOAL_TOPIC, self.on_goal, cv.STATE_QOS)
+        self.create_subscription(DiagnosticArray, cv.STEP_TOPIC, self.on_step, cv.STATE_QOS)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
+        self._match_timer = self.create_timer(MATCH_POLL_S, self.flush_held)
+        vf = self.learner.value_function
+        self.get_logger().info(
+            f"{self.mode} mode on a {vf.checkpoint_kind} rule base ({type(vf).__name__}), state N = "
+            f"{self.design.n_dimensions}, U = {self.design.actions}, global step {self.learner.global_step}"
+        )
+
+    def _parameter(self, name: str, default: object) -> object:
+        """Declare ``name`` with its typed default and return its value; a wrong type names the parameter."""
+        try:
+            return self.declare_parameter(name, default).value
+        except ParameterException as error:
+            raise FuzzyQError(f"parameter {name}: {error}") from None
+
+    def _check_undeclared(self) -> None:
+        unknown = sorted(set(self._parameter_overrides) - set(self._parameters))
+        if unknown:
+            raise FuzzyQError(f"unknown parameter(s) {', '.join(unknown)} (see config/learner_node.yaml)")
+
+    def _check_choices(self) -> None:
+        if self.mode not in MODES:
+            raise FuzzyQError(f"parameter mode must be one of {MODES}, got {self.mode!r}")
+        if self.rule_base_kind not in RULE_BASES:
+            raise FuzzyQError(f"parameter rule_base must be one of {RULE_BASES}, got {self.rule_base_kind!r}")
+        for name in ("checkpoint_every_episodes", "reduce_every_episodes"):
+            if self.get_parameter(name).value < 0:
+                raise FuzzyQError(f"parameter {name} must be >= 0 (0: never), got {self.get_parameter(name).value}")
+        for name in ("num_rays", "pairing_window", "latency_window", "rolling_window"):
+            if self.get_parameter(name).value < 1:
+                raise FuzzyQError(f"parameter {name} must be >= 1, got {self.get_parameter(name).value}")
+        if self.mode == "eval" and not self.checkpoint_in:
+            raise FuzzyQError("parameter checkpoint_in must name a checkpoint in eval mode")
+
+    def _make_learner(self, fql: FQLConfig) -> FuzzyQLearner:
+        """A fresh learner, or the one of ``checkpoint_in``, on the rule base ``rule_base`` asks for."""
+        if self.checkpoint_in:
+            learner = load_learner(Path(self.checkpoint_in))
+            if not self.design.matches(learner.value_function):
+                raise FuzzyQError(f"parameter checkpoint_in: {self.checkpoint_in} was trained with another state "
+                                  "design (partitions differ from the sectors/centres/actions parameters)")
+        else:
+            learner = FuzzyQLearner(self.design.rule_base(), fql)
+        vf = learner.value_function
+        if self.rule_base_kind == "full":
+            if not isinstance(vf, RuleBase):
+                raise FuzzyQError(f"parameter rule_base is 'full' but {self.checkpoint_in} holds a "
+                                  f"{vf.checkpoint_kind!r} rule base")
+            return learner
+        if isinstance(vf, RuleBase):
+            vf = self._reduce(vf)
+        if self.mode == "train" and isinstance(vf, ReducedRuleBase):
+            vf = ReducedValueFunction.from_reduced(vf, vf.partitions, vf.action_partition)
+        reduced = FuzzyQLearner(vf, learner.config, learner.rng)
+        reduced.episode, reduced.global_step = learner.episode, learner.global_step
+        return reduced
+
+    def _reduce(self, rule_base: RuleBase) -> ReducedRuleBase:
+        try:
+            return reduce_rule_base(rule_base.q, rule_base.partitions, rule_base.action_partition, ranks=self.ranks)
+        except FuzzyQError as error:
+            raise FuzzyQError(f"parameter reduction_ranks: {error}") from None
+
+    def reject(self, topic: str, reason: str, error: FuzzyQError | str) -> None:
+        """Count and log a rejected message; the node keeps running."""
+        self.counters[f"rejected {topic}: {reason}"] += 1
+        self.get_logger().warning(f"rejected a message on {topic} ({reason}): {error}", throttle_duration_sec=1.0)
+
+    def on_scan(self, msg: LaserScan) -> None:
+        began = time.perf_counter()
+        beams = len(msg.ranges)
+        if beams != self.expected_beams:
+            self.reject(cv.SCAN_TOPIC, "wrong length", f"{beams} beams, expected {self.expected_beams}")
+            return
+        try:
+            scan = cv.decode_scan(msg)
+        except FuzzyQError as error:
+            self.reject(cv.SCAN_TOPIC, "malformed", error)
+            return
+        if np.isnan(np.frombuffer(msg.ranges, dtype=np.float32)).any():
+            self.reject(cv.SCAN_TOPIC, "non-finite", "NaN ranges")
+            return
+        self.arrive(scan.stamp_ns, 0, scan, began)
+
+    def on_goal(self, msg: LaserScan) -> None:
+        began = time.perf_counter()
+        try:
+            goal = cv.decode_goal(msg)
+        except FuzzyQError as error:
+            self.reject(cv.GOAL_TOPIC, "no beam" if len(msg.ranges) == 0 else "malformed", error)
+            return
+        self.arrive(goal.stamp_ns, 1, goal, began)
+
+    def on_step(self, msg: DiagnosticArray) -> None:
+        began = time.perf_counter()
+        try:
+            status = cv.decode_step(msg)
+        except FuzzyQError as error:
+            self.reject(cv.STEP_TOPIC, "malformed", error)
+            return
+        self.arrive(status.stamp_ns, 2, status, began)
+
+    def arrive(self, stamp: int, slot: int, item: object, began: float) -> None:
+        """File one decoded message under its stamp; process the step when its three messages are in."""
+        if stamp <= self.last_stamp:
+            self.counters["stale"] += 1
+            return
+        entry = self.pending.get(stamp)
+        if entry is None:
+            entry = self.pending[stamp] = [None, None, None]
+            if len(self.pending) > self.pairing_window:
+                del self.pending[min(self.pending)]
+                self.counters["unpaired"] += 1
+        elif entry[slot] is not None:
+            self.counters["duplicate"] += 1
+            return
+        entry[slot] = item
+        if entry[0] is None or entry[1] is None or entry[2] is None:
+            return
+        del self.pending[stamp]
+        self.last_stamp = stamp
+        if self.pending:
+            older = [key for key in self.pending if key < stamp]
+            for key in older:
+                del self.pending[key]
+            self.counters["unpaired"] += len(older)
+        self.process(*entry)
+        self.latencies.append(time.perf_counter() - began)
+
+    def process(self, scan: cv.Scan, goal: cv.Goal, status: cv.StepStatus) -> None:
+        """One paired step: start, learn/act or end an episode, and command the sim."""
+        agent = self.agent
+        angles = scan.angles
+        if status.outcome == "reset" or agent.state is None:
+            if status.outcome != "reset":
+                self.counters["joined mid-episode"] += 1
+            elif agent.state is not None:
+                self.counters["interrupted episodes"] += 1
+            if status.terminated or status.truncated:
+                self.send(ZERO)
+                return
+            self.send(agent.start(scan.ranges, angles, goal.bearing, goal.distance))
+            return
+        command = agent.step(scan.ranges, angles, goal.bearing, goal.distance, reward=status.reward,
+                             terminated=status.terminated, truncated=status.truncated)
+        self.counters["transitions"] += 1
+        if command is None:
+            self.send(ZERO)
+            self.finish_episode(status)
+        else:
+            self.send(command)
+
+    def send(self, command: tuple[float, float, float]) -> None:
+        """Publish a command, or hold it until /cmd_vel has a matched subscription."""
+        if not self.matched:
+            if self._cmd_pub.get_subscription_count() == 0:
+                self.held = command
+                return
+            self.matched = True
+            self._match_timer.cancel()
+        msg = Twist()
+        msg.linear.x, msg.linear.y, msg.angular.z = command
+        self._cmd_pub.publish(msg)
+
+    def flush_held(self) -> None:
+        """Timer: send the held first command once a subscription has matched."""
+        if self.held is not None and self._cmd_pub.get_subscription_count() > 0:
+            command, self.held = self.held, None
+            self.send(command)
+
+    def finish_episode(self, status: cv.StepStatus) -> None:
+        self.stats.add(status.outcome)
+        self.episodes_done += 1
+        rates = self.stats.rates()
+        result = cv.EpisodeResult(status.episode, status.outcome, self.agent.episode_return, self.agent.episode_length,
+                                  rates["success_rate"], rates["collision_rate"], rates["timeout_rate"],
+                                  self.learner.epsilon if self.agent.learning else 0.0, self.learner.global_step)
+        self._episode_pub.publish(cv.encode_episodes([result], status.stamp_ns))
+        if self.reduce_every and self.episodes_done % self.reduce_every == 0:
+            self.publish_reduction(status.stamp_ns)
+        if self.agent.learning and self.checkpoint_every and self.episodes_done % self.checkpoint_every == 0:
+            self.save_checkpoint()
+
+    def publish_reduction(self, stamp_ns: int) -> None:
+        """Method 1 on the current rule base: singular values of every mode and the Remark 2 bound."""
+        vf = self.learner.value_function
+        if isinstance(vf, RuleBase):
+            reduced = self._reduce(vf)
+            values, ranks, bound = reduced.singular_values, reduced.ranks, reduced.error_bound
+            stored_full, stored_reduced = vf.stored_parameters, reduced.n_parameters
+        elif isinstance(vf, ReducedValueFunction):
+            values, ranks, bound = vf.singular_values(), vf.ranks, 0.0
+            stored_full, stored_reduced = math.prod(vf.shape), vf.stored_parameters
+        else:
+            values, ranks, bound = vf.singular_values, vf.ranks, vf.error_bound
+            stored_full, stored_reduced = math.prod(vf.shape), vf.n_parameters
+        self._sv_pub.publish(cv.encode_singular_values(values))
+        self._reduction_pub.publish(
+            cv.encode_reduction(cv.ReductionInfo(tuple(ranks), bound, stored_full, stored_reduced), stamp_ns)
+        )
+        self.counters["reductions"] += 1
+
+    def save_checkpoint(self) -> None:
+        if self.checkpoint_out and self.mode == "train":
+            save_learner(Path(self.checkpoint_out), self.learner)
+            self.counters["checkpoints"] += 1
+
+    def publish_diagnostics(self) -> None:
+        counters = dict(sorted(self.counters.items()))
+        counters["episodes"] = self.episodes_done
+        counters["global_step"] = self.learner.global_step
+        counters["pending"] = len(self.pending)
+        if self.latencies:
+            p50, p99 = np.percentile(np.fromiter(self.latencies, float), [50, 99])
+            counters["decision_latency_us_p50"] = round(p50 * 1e6)
+            counters["decision_latency_us_p99"] = round(p99 * 1e6)
+        rejected = sum(v for k, v in self.counters.items() if k.startswith("rejected"))
+        self._diagnostics_pub.publish(cv.encode_counters(
+            NODE_NAME, counters, self.get_clock().now().nanoseconds, f"{rejected} messages rejected"))
+
+    def destroy_node(self) -> None:
+        self.save_checkpoint()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = LearnerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except FuzzyQError as error:
+        print(f"{NODE_NAME}: error: {error}", file=sys.stderr)
+        sys.exit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

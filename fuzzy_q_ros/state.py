@@ -1,0 +1,176 @@
+"""The state and action design of the navigation task (paper §3.3): goal-aligned clearances, goal distance, memory.
+
+State s (N = sectors + 2 with memory, sectors + 1 without), all in the robot frame:
+
+* ``s_0 … s_{S-1}``: the **clearance of S goal-aligned sectors**. Sector j is centred at the goal bearing
+  φ + j·2π/S and spans ± π/S; its value is the smallest range among the rays inside it, minus the robot radius
+  (metres of free space before contact; a ray with no return counts as ``range_max``). Rotating the sectors with the
+  goal removes the goal bearing from the state: the rule base learns one goal-relative policy for every direction.
+  Ruspini centres ``clearance_centres`` (default [0, 0.5, 2.0] m: "touching", "near", "free").
+* ``s_S``: the **goal distance** (m), centres ``distance_centres`` (default [0, 0.3, 1.0, 3.0]; the first two
+  bracket the 0.3 m goal radius, farther goals clamp to 3 m).
+* ``s_{S+1}`` (``memory``): the **previous motion heading relative to the current goal bearing**, wrapped into
+  [-π, π), centres ``memory_centres`` (default [-π, -π/2, 0, π/2, π]); 0 ("I was heading for the goal") at the
+  first step of an episode. It lets the policy keep going round an obstacle on the side it chose, which breaks the
+  left-right oscillation a memoryless goal-relative policy falls into in front of an obstacle (DESIGN §6).
+
+Action u of U: a **heading relative to the goal bearing**, the core ``action_centres[u]`` = -π + 2π·u/U (u = U/2 is
+"straight to the goal"). It maps to the robot-frame velocity ``max_speed·(cos θ, sin θ)`` with θ = φ + angle,
+yaw rate 0: the omnidirectional robot translates, its heading never changes.
+
+Why these defaults (measured; greedy success on 500 unseen seeds, 6 obstacles, see README "Results"): on a batched
+numpy copy of the world with α = 0.2, γ = 0.95, ε 0.3 → 0.05: 8 sectors + 3 distance sets + U = 8 (the DESIGN §6
+style) 82 % at 200k steps, falling to 68 % at 600k (oscillation timeouts); U = 16: 86 %; four distance centres:
+93 %; adding the memory dimension: 95.8 % (3.6 % collisions, 0.6 % timeouts) at 300k steps. The rule base has
+3^8·4·5 = 131,220 state rules × 16 actions ≈ 2.1 M consequents of which 2^10 = 1024 rules fire per step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.rule_base import RuleBase
+from fuzzy_q_ros.ruspini import RuspiniPartition
+
+TWO_PI = 2.0 * math.pi
+
+
+def wrap(angle: ArrayLike) -> np.ndarray | float:
+    """Angles wrapped into [-π, π) (array or float)."""
+    return (np.asarray(angle) + math.pi) % TWO_PI - math.pi
+
+
+def _centres(name: str, values: tuple[float, ...]) -> None:
+    try:
+        RuspiniPartition(values)
+    except FuzzyQError as error:
+        raise FuzzyQError(f"StateDesign.{name}: {error}") from None
+
+
+@dataclass(frozen=True)
+class StateDesign:
+    """The configurable state and action design (module docstring); validated on construction."""
+
+    sectors: int = 8
+    """S, the number of goal-aligned clearance sectors (>= 1)."""
+    clearance_centres: tuple[float, ...] = (0.0, 0.5, 2.0)
+    """Ruspini centres of each sector clearance (m)."""
+    distance_centres: tuple[float, ...] = (0.0, 0.3, 1.0, 3.0)
+    """Ruspini centres of the goal distance (m)."""
+    memory: bool = True
+    """Include the previous motion heading relative to the goal bearing as the last state dimension."""
+    memory_centres: tuple[float, ...] = (-math.pi, -math.pi / 2.0, 0.0, math.pi / 2.0, math.pi)
+    """Ruspini centres of the memory dimension (rad)."""
+    actions: int = 16
+    """U, the number of goal-relative headings (>= 2)."""
+    robot_radius: float = 0.2
+    """Subtracted from the ranges (measured from the robot centre) to give clearances (m, >= 0)."""
+    max_speed: float = 2.5
+    """Speed of every action (m/s, > 0)."""
+
+    def __post_init__(self) -> None:
+        for name in ("sectors", "actions"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < (1 if name == "sectors" else 2):
+                raise FuzzyQError(f"StateDesign.{name} must be an integer >= {1 if name == 'sectors' else 2}, "
+                                  f"got {value!r}")
+        for name in ("clearance_centres", "distance_centres", "memory_centres"):
+            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+            _centres(name, getattr(self, name))
+        if not isinstance(self.memory, bool):
+            raise FuzzyQError(f"StateDesign.memory must be a bool, got {self.memory!r}")
+        if not (math.isfinite(self.robot_radius) and self.robot_radius >= 0):
+            raise FuzzyQError(f"StateDesign.robot_radius must be a finite number >= 0, got {self.robot_radius!r}")
+        if not (math.isfinite(self.max_speed) and self.max_speed > 0):
+            raise FuzzyQError(f"StateDesign.max_speed must be a finite number > 0, got {self.max_speed!r}")
+
+    @property
+    def n_dimensions(self) -> int:
+        """N = S + 1 (+ 1 with memory)."""
+        return self.sectors + 1 + int(self.memory)
+
+    @property
+    def action_angles(self) -> np.ndarray:
+        """(U,) goal-relative headings -π + 2π·u/U (rad)."""
+        return -math.pi + TWO_PI * np.arange(self.actions) / self.actions
+
+    def partitions(self) -> list[RuspiniPartition]:
+        """The N state partitions in state order."""
+        parts = [RuspiniPartition(self.clearance_centres)] * self.sectors + [RuspiniPartition(self.distance_centres)]
+        if self.memory:
+            parts.append(RuspiniPartition(self.memory_centres))
+        return parts
+
+    def rule_base(self) -> RuleBase:
+        """A zero-initialised full rule base of shape (3, …, 3, 4, 5, U) for this design."""
+        return RuleBase(self.partitions(), RuspiniPartition(self.action_angles))
+
+    def matches(self, value_function: object) -> bool:
+        """True when a value function's partitions are those of this design (used when resuming a checkpoint)."""
+        partitions = getattr(value_function, "partitions", None)
+        action = getattr(value_function, "action_partition", None)
+        return (partitions is not None and tuple(partitions) == tuple(self.partitions())
+                and action == RuspiniPartition(self.action_angles))
+
+
+def sector_clearances(ranges: np.ndarray, angles: np.ndarray, goal_bearing: float, sectors: int,
+                      robot_radius: float) -> np.ndarray:
+    """The S goal-aligned sector clearances (m), shape (S,), from K rays ``ranges`` (K,) at ``angles`` (K,) rad.
+
+    Sector j (centre goal_bearing + 2πj/S, half width π/S, both edges included) takes the smallest range of its
+    rays minus ``robot_radius``, floored at 0. A sector with no ray (S > K) takes the ray nearest its centre.
+    """
+    centres = goal_bearing + TWO_PI * np.arange(sectors) / sectors
+    offsets = np.abs(wrap(angles[None, :] - centres[:, None]))
+    inside = offsets <= math.pi / sectors + 1e-9
+    nearest = offsets == offsets.min(axis=1, keepdims=True)
+    inside |= ~inside.any(axis=1, keepdims=True) & nearest
+    smallest = np.where(inside, ranges[None, :], np.inf).min(axis=1)
+    return np.maximum(smallest - robot_radius, 0.0)
+
+
+class StateBuilder:
+    """Builds the state of :class:`StateDesign` step by step and turns actions into velocity commands.
+
+    It holds the one piece of history the state needs: the robot-frame heading of the last command.
+    """
+
+    def __init__(self, design: StateDesign) -> None:
+        self.design = design
+        self._angles = design.action_angles
+        self._state = np.zeros(design.n_dimensions)
+        self.previous_heading: float | None = None
+
+    def reset(self) -> None:
+        """Start an episode: the memory dimension reads 0 (heading for the goal) at its first state."""
+        self.previous_heading = None
+
+    def state(self, ranges: np.ndarray, angles: np.ndarray, goal_bearing: float, goal_distance: float) -> np.ndarray:
+        """The state (N,) of one observation: K ``ranges`` (finite, m) at robot-frame ``angles`` (rad), the goal.
+
+        Returns a fresh array (the learner keeps it as the previous state).
+        """
+        d = self.design
+        state = np.empty(d.n_dimensions)
+        state[: d.sectors] = sector_clearances(ranges, angles, goal_bearing, d.sectors, d.robot_radius)
+        state[d.sectors] = goal_distance
+        if d.memory:
+            previous = goal_bearing if self.previous_heading is None else self.previous_heading
+            state[d.sectors + 1] = (previous - goal_bearing + math.pi) % TWO_PI - math.pi
+        return state
+
+    def command(self, action: int, goal_bearing: float) -> tuple[float, float, float]:
+        """The robot-frame velocity (vx, vy, wz) of ``action`` at this goal bearing; remembered for the memory."""
+        heading = goal_bearing + float(self._angles[action])
+        self.previous_heading = heading
+        speed = self.design.max_speed
+        return speed * math.cos(heading), speed * math.sin(heading), 0.0
+
+    def straight(self, goal_bearing: float) -> tuple[float, float, float]:
+        """The baseline command: full speed straight at the goal."""
+        return self.command(self.design.actions // 2, goal_bearing)
