@@ -12,6 +12,8 @@ learner_node:
     pairing_window: 8                    # incomplete steps kept while waiting for their other messages
     latency_window: 1000                 # steps of the decision-latency percentiles on /diagnostics
     rolling_window: 200                  # episodes of the rolling rates on /fuzzy_q/episode
+    max_steps: 0                         # stop commanding at the first episode end after this many transitions (0 = never)
+    max_episodes: 0                      # stop commanding after this many episodes (0 = never)
     # state design (fuzzy_q_ros/state.py); must match checkpoint_in
     sectors: 8                           # goal-aligned clearance sectors
     clearance_centres: [0.0, 0.5, 2.0]   # m

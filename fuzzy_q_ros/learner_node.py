@@ -77,6 +77,8 @@ class LearnerNode(Node):
         self.pairing_window = p("pairing_window", 8)
         self.latency_window = p("latency_window", 1000)
         window = p("rolling_window", 200)
+        self.max_steps = p("max_steps", 0)
+        self.max_episodes = p("max_episodes", 0)
         defaults = StateDesign()
         design_values = {
             "sectors": p("sectors", defaults.sectors),
@@ -141,7 +143,7 @@ class LearnerNode(Node):
             raise FuzzyQError(f"parameter mode must be one of {MODES}, got {self.mode!r}")
         if self.rule_base_kind not in RULE_BASES:
             raise FuzzyQError(f"parameter rule_base must be one of {RULE_BASES}, got {self.rule_base_kind!r}")
-        for name in ("checkpoint_every_episodes", "reduce_every_episodes"):
+        for name in ("checkpoint_every_episodes", "reduce_every_episodes", "max_steps", "max_episodes"):
             if self.get_parameter(name).value < 0:
                 raise FuzzyQError(f"parameter {name} must be >= 0 (0: never), got {self.get_parameter(name).value}")
         for name in ("num_rays", "pairing_window", "latency_window", "rolling_window"):
@@ -263,8 +265,11 @@ class LearnerNode(Node):
                              terminated=status.terminated, truncated=status.truncated)
         self.counters["transitions"] += 1
         if command is None:
-            self.send(ZERO)
             self.finish_episode(status)
+            if self.budget_spent():
+                self.stop_at_budget()
+            else:
+                self.send(ZERO)
         else:
             self.send(command)
 
@@ -285,6 +290,20 @@ class LearnerNode(Node):
         if self.held is not None and self._cmd_pub.get_subscription_count() > 0:
             command, self.held = self.held, None
             self.send(command)
+
+    def budget_spent(self) -> bool:
+        """True once ``max_episodes`` episodes or ``max_steps`` transitions (0: no limit) are done."""
+        return bool(self.max_episodes and self.episodes_done >= self.max_episodes) or bool(
+            self.max_steps and self.counters["transitions"] >= self.max_steps)
+
+    def stop_at_budget(self) -> None:
+        """The budget is spent at this episode end: command nothing more (a lockstep graph goes idle), save the
+        checkpoint and report ``budget_reached`` on /diagnostics at once."""
+        self.save_checkpoint()
+        self.counters["budget_reached"] = 1
+        self.publish_diagnostics()
+        self.get_logger().info(f"budget reached: {self.episodes_done} episodes, "
+                               f"{self.counters['transitions']} transitions; idle until stopped")
 
     def finish_episode(self, status: cv.StepStatus) -> None:
         self.stats.add(status.outcome)
