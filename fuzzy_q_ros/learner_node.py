@@ -298,8 +298,11 @@ class LearnerNode(Node):
 
     def stop_at_budget(self) -> None:
         """The budget is spent at this episode end: command nothing more (a lockstep graph goes idle), save the
-        checkpoint and report ``budget_reached`` on /diagnostics at once."""
+        checkpoint, publish the final rule base's reduction (if reductions are on) and report ``budget_reached`` on
+        /diagnostics at once."""
         self.save_checkpoint()
+        if self.reduce_every and self.episodes_done % self.reduce_every:
+            self.publish_reduction(self.last_stamp)
         self.counters["budget_reached"] = 1
         self.publish_diagnostics()
         self.get_logger().info(f"budget reached: {self.episodes_done} episodes, "

@@ -1,0 +1,79 @@
+"""End to end over real DDS: `fuzzy_q train` runs sim_node, learner_node and monitor_node as three processes for a
+few episodes; every simulated step became exactly one learning transition, the checkpoint loads and the .rrd
+recording reads back with rerun's own CLI."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
+
+from fuzzy_q_ros.checkpoint import load_learner
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+RERUN = str(Path(sys.executable).with_name("rerun"))
+EPISODES = 6
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict, dict]:
+    out = tmp_path_factory.mktemp("train")
+    done = subprocess.run(
+        [sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(out), "--episodes", str(EPISODES),
+         "--seed", "3", "--eval-episodes", "2", "--json"],
+        capture_output=True, text=True, timeout=240,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out, json.loads(done.stdout), json.loads((out / "summary.json").read_text())
+
+
+def test_every_simulated_step_became_exactly_one_transition(run: tuple[Path, dict, dict]) -> None:
+    _, printed, summary = run
+    sim, learner = summary["counters"]["sim_node"], summary["counters"]["learner_node"]
+    curve = summary["curve"]
+    assert len(curve) == EPISODES == learner["episodes"] == sim["episodes"]
+    assert sim["steps"] == learner["transitions"] == learner["global_step"] == sum(p["length"] for p in curve)
+    assert sim["commands"] == sim["steps"] + EPISODES - 1, "each episode after the first began with one command"
+    for counter in ("stale", "unpaired", "duplicate", "joined mid-episode", "interrupted episodes"):
+        assert learner.get(counter, 0) == 0, (counter, learner)
+    assert not [key for key in learner if key.startswith("rejected")]
+    assert summary["transitions_match"] is True
+    assert [sim[o] for o in ("goal", "collision", "timeout")] == [summary["totals"][o] for o in
+                                                                   ("goal", "collision", "timeout")]
+    assert [p["global_step"] for p in curve] == list(_cumulative([p["length"] for p in curve]))
+    assert printed["totals"] == summary["totals"] and "curve" not in printed
+
+
+def _cumulative(values: list[int]) -> list[int]:
+    total, out = 0, []
+    for value in values:
+        total += value
+        out.append(total)
+    return out
+
+
+def test_checkpoint_loads_with_the_run_s_progress(run: tuple[Path, dict, dict]) -> None:
+    out, _, summary = run
+    learner = load_learner(out / "checkpoint.npz")
+    assert learner.global_step == summary["totals"]["steps"]
+    assert summary["eval"]["episodes"] == 2
+
+
+def test_recording_reads_back_with_rerun(run: tuple[Path, dict, dict]) -> None:
+    out, _, _ = run
+    path = out / "fuzzy_q.rrd"
+    verify = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60)
+    assert verify.returncode == 0, verify.stderr
+    printed = subprocess.run([RERUN, "rrd", "print", str(path)], capture_output=True, text=True, timeout=60).stdout
+    entities = set(re.findall(r" - (/\S+) - data columns", printed))
+    expected = {"/episode/return", "/rates/success", "/arena/walls", "/arena/goal", "/arena/robot", "/arena/rays",
+                "/arena/trail"}
+    assert expected <= entities, expected - entities
+    assert any(entity.startswith("/singular_values/latest/mode") for entity in entities), entities
+    assert any(entity.startswith("/arena/obstacles/") for entity in entities), entities
