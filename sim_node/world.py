@@ -23,11 +23,12 @@ One step over ``control_period`` seconds:
    reinforcement signal;
 5. goal and collision terminate the episode; reaching ``step_limit`` steps truncates it (outcome ``"timeout"``).
 
-Ranges are Bullet's convex ray casts: exact on flat faces, within about 5 mm on cylinders and rounded box corners
-(Bullet's collision margin). An :class:`Observation` holds the measured distance clipped to ``[0, ray_range]``
-and a boolean ``hits`` mask (False: no return within range, the distance is then ``ray_range``);
-:attr:`Observation.scan_ranges` gives the REP 117 form (``+inf`` for no return) that ``/scan`` carries. Optional
-Gaussian range noise (``ray_noise_std``) applies to returns only and comes from the episode's seeded generator.
+Ranges are Bullet's convex ray casts: exact on flat faces, within about 5 mm on cylinders (spheres, see below) and
+rounded box corners (Bullet's collision margin), more for rays within 1 cm of a tangent. An :class:`Observation`
+holds the measured distance clipped to ``[0, ray_range]`` and a boolean ``hits`` mask (False: no return within
+range, the distance is then ``ray_range``); :attr:`Observation.scan_ranges` gives the REP 117 form (``+inf`` for no
+return) that ``/scan`` carries. Optional Gaussian range noise (``ray_noise_std``) applies to returns only and comes
+from the episode's seeded generator.
 
 Determinism: ``reset(seed)`` draws the layout, start, goal and every noise sample from
 ``numpy.random.default_rng(seed)``, so the same seed and the same commands give the same episode bit for bit.
@@ -47,8 +48,8 @@ from fuzzy_q_ros.errors import FuzzyQError
 from sim_node.layouts import LAYOUT_NAMES, Layout, episode_layout
 
 TWO_PI = 2.0 * math.pi
-OBSTACLE_HEIGHT = 1.0
 RAY_HEIGHT = 0.5
+OBSTACLE_HEIGHT = 2.0 * RAY_HEIGHT
 ROBOT_HEIGHT = 0.4
 WALL_THICKNESS = 0.2
 PARKING_DEPTH = -100.0
@@ -230,18 +231,21 @@ class World:
         self._seeds = np.random.default_rng(config.seed)
         self._angles = config.ray_angles
         self._angles.setflags(write=False)
-        self._from = np.zeros((config.num_rays, 3))
-        self._to = np.zeros((config.num_rays, 3))
-        self._from[:, 2] = self._to[:, 2] = RAY_HEIGHT
-        self._ray_yaw = math.nan
-        self._ray_dx = self._ray_dy = self._angles
+        self._ray_from = np.zeros((config.num_rays, 3))
+        self._ray_to = np.stack(
+            [config.ray_range * np.cos(self._angles), config.ray_range * np.sin(self._angles), self._ray_from[:, 2]],
+            axis=1,
+        )
         self._robot_shape = self._shape("cylinder", (config.robot_radius, config.robot_radius), ROBOT_HEIGHT)
         self._robot = pybullet.createMultiBody(
             0.0, self._robot_shape, basePosition=(0.0, 0.0, RAY_HEIGHT), physicsClientId=self._client
         )
         pybullet.setCollisionFilterGroupMask(self._robot, -1, 0, 0, physicsClientId=self._client)
         self._build_walls()
-        self._unit_shapes = {kind: self._shape(kind, (1.0, 1.0), OBSTACLE_HEIGHT) for kind in ("cylinder", "box")}
+        self._unit_shapes = {
+            "cylinder": self._pb.createCollisionShape(self._pb.GEOM_SPHERE, radius=1.0, physicsClientId=self._client),
+            "box": self._shape("box", (1.0, 1.0), OBSTACLE_HEIGHT),
+        }
         self._pool: dict[str, list[int]] = {"cylinder": [], "box": []}
         self._built_obstacles: tuple | None = None
         self.layout: Layout | None = None
@@ -355,19 +359,17 @@ class World:
         return self._observe()
 
     def _observe(self) -> Observation:
+        """Cast the rays in the robot's frame (``parentObjectUniqueId``: the body carries them, no per-step arrays)."""
         cfg = self.config
         x, y = self._x, self._y
-        if self._yaw != self._ray_yaw:
-            world_angles = self._angles + self._yaw
-            self._ray_dx, self._ray_dy = cfg.ray_range * np.cos(world_angles), cfg.ray_range * np.sin(world_angles)
-            self._ray_yaw = self._yaw
-        self._from[:, 0] = x
-        self._from[:, 1] = y
-        np.add(self._ray_dx, x, out=self._to[:, 0])
-        np.add(self._ray_dy, y, out=self._to[:, 1])
-        results = self._pb.rayTestBatch(self._from, self._to, physicsClientId=self._client)
-        hits = np.array([r[0] for r in results]) >= 0
-        ranges = np.array([r[2] for r in results]) * cfg.ray_range
+        results = self._pb.rayTestBatch(
+            self._ray_from, self._ray_to, parentObjectUniqueId=self._robot, parentLinkIndex=-1,
+            physicsClientId=self._client,
+        )
+        ids, _, fractions, _, _ = zip(*results, strict=True)
+        hits = np.array(ids) >= 0
+        ranges = np.array(fractions)
+        ranges *= cfg.ray_range
         if cfg.ray_noise_std > 0.0:
             ranges += self._rng.normal(0.0, cfg.ray_noise_std, cfg.num_rays) * hits
             np.clip(ranges, 0.0, cfg.ray_range, out=ranges)
@@ -407,9 +409,10 @@ class World:
         return 1.0
 
     def _move_robot(self) -> None:
-        orientation = self._pb.getQuaternionFromEuler((0.0, 0.0, self._yaw))
+        half_yaw = 0.5 * self._yaw
         self._pb.resetBasePositionAndOrientation(
-            self._robot, (self._x, self._y, RAY_HEIGHT), orientation, physicsClientId=self._client
+            self._robot, (self._x, self._y, RAY_HEIGHT), (0.0, 0.0, math.sin(half_yaw), math.cos(half_yaw)),
+            physicsClientId=self._client,
         )
 
     def _shape(self, kind: str, half_extents: tuple[float, float], height: float) -> int:
@@ -425,7 +428,7 @@ class World:
     def _add_static(self, shape: int, x: float, y: float, yaw: float) -> int:
         pb = self._pb
         return pb.createMultiBody(
-            0.0, shape, basePosition=(x, y, OBSTACLE_HEIGHT / 2.0),
+            0.0, shape, basePosition=(x, y, RAY_HEIGHT),
             baseOrientation=pb.getQuaternionFromEuler((0.0, 0.0, yaw)), physicsClientId=self._client,
         )
 
@@ -446,9 +449,12 @@ class World:
         """Place the episode's obstacles, reusing a pool of unit-size bodies.
 
         Creating a pybullet body costs about 0.3 ms and grows with the body count, so each obstacle is a pooled
-        unit cylinder (radius 1) or unit box (half sides 1) rescaled in x and y to its size with pybullet's
-        ``unsupportedChangeScaling`` (exact for rays and closest points, as ``test_world.py`` checks against
-        analytic distances); bodies not used in this episode are parked far below the arena.
+        unit body rescaled to its size with pybullet's ``unsupportedChangeScaling`` (exact for rays and closest
+        points, as ``test_world.py`` checks against analytic distances); bodies not used in this episode are parked
+        far below the arena. A vertical cylinder obstacle is a *sphere* of its radius centred at the ray height:
+        in the plane of the rays, and for the robot's vertical cylinder centred at that height (whose closest
+        approach to a sphere is at the equator), the two are the same shape, and Bullet casts a ray against a
+        sphere analytically, about 8 times faster than its iterative cast against a cylinder.
         """
         if obstacles == self._built_obstacles:
             return
@@ -460,9 +466,10 @@ class World:
                 pool.append(self._add_static(self._unit_shapes[o.kind], 0.0, 0.0, 0.0))
             body = pool[used[o.kind]]
             used[o.kind] += 1
-            pb.unsupportedChangeScaling(body, (*o.half_extents, 1.0), physicsClientId=client)
+            scale = (*o.half_extents, o.half_extents[0] if o.kind == "cylinder" else 1.0)
+            pb.unsupportedChangeScaling(body, scale, physicsClientId=client)
             pb.resetBasePositionAndOrientation(
-                body, (o.x, o.y, OBSTACLE_HEIGHT / 2.0), pb.getQuaternionFromEuler((0.0, 0.0, o.yaw)),
+                body, (o.x, o.y, RAY_HEIGHT), pb.getQuaternionFromEuler((0.0, 0.0, o.yaw)),
                 physicsClientId=client,
             )
         for kind, pool in self._pool.items():

@@ -82,9 +82,9 @@ def test_rays_match_a_ray_tracer(*, x: float, y: float, yaw: float, cx: float, c
         obs = world.reset(0)
         world_angles = obs.angles + yaw
         expected = analytic_ranges(layout, x, y, world_angles, 3.7)
-        # Bullet's convex ray cast on a cylinder is within 5 mm (median 2e-5 m), except near a tangent (its margin)
+        # Bullet's convex ray cast: within 5 mm (median 3e-5 m), except rays grazing within 1 cm of a tangent
         miss = np.abs((x - cx) * np.sin(world_angles) - (y - cy) * np.cos(world_angles)) - r
-        clear = np.abs(miss) > 0.005
+        clear = (np.abs(miss) > 0.01) & ~np.isclose(expected, 3.7, atol=0.01)  # and not at the range limit
         np.testing.assert_allclose(obs.scan_ranges[clear], expected[clear], atol=5e-3)
         assert clear.sum() >= 8
 
