@@ -16,7 +16,7 @@ learner_node:
     max_episodes: 0                      # stop commanding after this many episodes (0 = never)
     # state design (fuzzy_q_ros/state.py); must match checkpoint_in
     sectors: 8                           # goal-aligned clearance sectors
-    clearance_centres: [0.0, 0.5, 2.0]   # m
+    clearance_centres: [0.0, 0.3, 1.0]   # m
     distance_centres: [0.0, 0.3, 1.0, 3.0]  # m
     memory: true                         # previous heading relative to the goal bearing as a state dimension
     memory_centres: [-3.141592653589793, -1.5707963267948966, 0.0, 1.5707963267948966, 3.141592653589793]

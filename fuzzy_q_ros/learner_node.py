@@ -8,14 +8,17 @@ it can never be used (their step is over): they are counted as *unpaired* and dr
 more than ``pairing_window`` steps are pending. Nothing is guessed.
 
 Per step: ``reset`` starts an episode (state, first action); any other outcome is the transition from the previous
-step: in ``train`` mode eq. 7 learns it (``terminated`` not bootstrapped, ``truncated`` bootstrapped), in ``eval``
-mode nothing is learned and actions are greedy. The command goes out on ``/cmd_vel``; after a terminal step a zero
-command is sent, which in lockstep asks the sim for the next episode. The first command waits until ``/cmd_vel`` has
-a matched subscription. Episodes are reported on ``/fuzzy_q/episode``; every ``reduce_every_episodes`` episodes the
-rule base is reduced by HOSVD (Method 1, :func:`fuzzy_q_ros.hosvd.reduce_rule_base` with ``reduction_ranks``) and
-the singular values of every mode and the Remark 2 error bound are published. Counters (steps, episodes, stale,
-unpaired, rejected messages by topic and reason) and the decision latency (from the message that completes a step to
-the published Twist, p50/p99 in µs over the last ``latency_window`` steps) go to ``/diagnostics`` at 1 Hz.
+step, provided its ``episode`` and ``step`` values follow the previous step's (otherwise a step went missing: the
+transition is not learned, the episode continues from this observation, counted as a resynchronisation). In
+``train`` mode eq. 7 learns the transition (``terminated`` not bootstrapped, ``truncated`` bootstrapped), in
+``eval`` mode nothing is learned and actions are greedy. The command goes out on ``/cmd_vel``; after a terminal step
+a zero command is sent, which in lockstep asks the sim for the next episode. The first command waits until
+``/cmd_vel`` has a matched subscription. Episodes are reported on ``/fuzzy_q/episode``; every
+``reduce_every_episodes`` episodes the rule base is reduced by HOSVD (Method 1,
+:func:`fuzzy_q_ros.hosvd.reduce_rule_base` with ``reduction_ranks``) and the singular values of every mode and the
+Remark 2 error bound are published. Counters (steps, episodes, stale, unpaired, rejected messages by topic and
+reason) and the decision latency (from the message that completes a step to the published Twist, p50/p99 in µs over
+the last ``latency_window`` steps) go to ``/diagnostics`` at 1 Hz.
 
 Bad input (wrong beam count, NaN ranges, malformed scans, a goal with no beam, malformed step statuses) is rejected
 with a logged (throttled) reason and a counter; the node keeps running. A parameter of the wrong type or value, or an
@@ -105,6 +108,7 @@ class LearnerNode(Node):
         self.agent = NavigationAgent(self.learner, self.design, learn=self.mode == "train")
         self.pending: dict[int, list] = {}
         self.last_stamp = -1
+        self.expected: tuple[int, int] | None = None
         self.counters: Counter[str] = Counter()
         self.latencies: deque[float] = deque(maxlen=self.latency_window)
         self.matched = False
@@ -251,12 +255,15 @@ class LearnerNode(Node):
         """One paired step: start, learn/act or end an episode, and command the sim."""
         agent = self.agent
         angles = scan.angles
-        if status.outcome == "reset" or agent.state is None:
+        follows = (status.episode, status.step) == self.expected
+        self.expected = (status.episode, status.step + 1)
+        if status.outcome == "reset" or agent.state is None or not follows:
             if status.outcome != "reset":
-                self.counters["joined mid-episode"] += 1
+                self.counters["resynchronised (step gap)" if agent.state is not None else "joined mid-episode"] += 1
             elif agent.state is not None:
                 self.counters["interrupted episodes"] += 1
             if status.terminated or status.truncated:
+                agent.state = None
                 self.send(ZERO)
                 return
             self.send(agent.start(scan.ranges, angles, goal.bearing, goal.distance))

@@ -1,0 +1,87 @@
+"""`fuzzy_q eval --checkpoint PATH --episodes N --seed S [--layout L] [--obstacles K] [--rule-base full|reduced]
+[--ranks r1,…] [--policy learned|straight] --json`: greedy evaluation on fresh seeded worlds, in-process.
+
+Episode i runs on the world of seed ``S + i`` (default S = 10^6, far from the training seeds, see
+:mod:`fuzzy_q_ros.training`). ``--rule-base reduced`` reduces a full checkpoint by HOSVD to ``--ranks`` (default
+the learner node's ``reduction_ranks``) or uses a reduced checkpoint as it is. ``--policy straight`` heads straight
+for the goal (the baseline; no checkpoint needed). Prints one JSON object with ``episodes``, ``success_rate``,
+``collision_rate``, ``timeout_rate``, ``mean_steps``, ``mean_return``, ``seeds`` ([first, last]), ``layout``,
+``obstacles``, ``policy``, ``rule_base`` and, for a reduced rule base, ``ranks`` and ``stored_parameters`` /
+``stored_full``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from fuzzy_q_ros.commands.compress import parse_ranks
+from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.jsonout import print_json, stdout_to_stderr
+from fuzzy_q_ros.training import EVAL_SEED
+
+NAME = "eval"
+HELP = "greedy evaluation of a checkpoint (or the straight-line baseline) on fresh seeded worlds"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--checkpoint", type=Path, help="learner checkpoint (not needed with --policy straight)")
+    parser.add_argument("--episodes", type=int, default=500, help="number of episodes (default 500)")
+    parser.add_argument("--seed", type=int, default=EVAL_SEED, help=f"first episode seed (default {EVAL_SEED})")
+    parser.add_argument("--layout", default="random", help="world layout: random, empty, corridor, cluttered")
+    parser.add_argument("--obstacles", type=int, default=6, help="obstacles of the random layout (default 6)")
+    parser.add_argument("--rule-base", choices=("full", "reduced"), default="full", help="rule base to act on")
+    parser.add_argument("--ranks", type=parse_ranks, help="HOSVD ranks for --rule-base reduced of a full checkpoint")
+    parser.add_argument("--policy", choices=("learned", "straight"), default="learned", help="policy to evaluate")
+    parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+
+
+def evaluation(args: argparse.Namespace) -> dict:
+    """Load, optionally reduce, and evaluate; return the report (module docstring)."""
+    from fuzzy_q_ros.checkpoint import load_learner
+    from fuzzy_q_ros.fuzzy_q_learning import FuzzyQLearner
+    from fuzzy_q_ros.hosvd import reduce_rule_base
+    from fuzzy_q_ros.learner_node import DEFAULT_RANKS
+    from fuzzy_q_ros.rule_base import RuleBase
+    from fuzzy_q_ros.training import evaluate
+
+    report: dict = {"policy": args.policy}
+    if args.policy == "straight":
+        if args.checkpoint is not None or args.rule_base != "full" or args.ranks is not None:
+            raise FuzzyQError("--policy straight takes no --checkpoint, --rule-base or --ranks")
+        return {**report, **evaluate("straight", args.episodes, args.seed, layout=args.layout,
+                                     obstacles=args.obstacles)}
+    if args.checkpoint is None:
+        raise FuzzyQError("--checkpoint is required with --policy learned")
+    learner = load_learner(args.checkpoint)
+    vf = learner.value_function
+    if args.rule_base == "full" and not isinstance(vf, RuleBase):
+        raise FuzzyQError(f"{args.checkpoint} holds a {vf.checkpoint_kind!r} rule base; use --rule-base reduced")
+    if args.ranks is not None and (args.rule_base != "reduced" or not isinstance(vf, RuleBase)):
+        raise FuzzyQError("--ranks applies only to --rule-base reduced of a full checkpoint")
+    report["rule_base"] = args.rule_base
+    if args.rule_base == "reduced":
+        stored_full = math.prod(vf.q.shape) if isinstance(vf, RuleBase) else math.prod(vf.shape)
+        if isinstance(vf, RuleBase):
+            vf = reduce_rule_base(vf.q, vf.partitions, vf.action_partition, ranks=args.ranks or DEFAULT_RANKS)
+            learner = FuzzyQLearner(vf, learner.config, learner.rng)
+        stored = vf.n_parameters if hasattr(vf, "n_parameters") else vf.stored_parameters
+        report.update(ranks=list(vf.ranks), stored_parameters=int(stored), stored_full=int(stored_full),
+                      compression=stored_full / stored)
+    return {**report, **evaluate(learner, args.episodes, args.seed, layout=args.layout, obstacles=args.obstacles)}
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.json:
+        with stdout_to_stderr():
+            report = evaluation(args)
+        report.pop("outcomes")
+        print_json(report)
+        return 0
+    report = evaluation(args)
+    print(f"{report['episodes']} episodes (seeds {report['seeds'][0]}..{report['seeds'][1]}, {args.layout}, "
+          f"{args.obstacles} obstacles), {args.policy} policy: success {report['success_rate']:.1%}, collision "
+          f"{report['collision_rate']:.1%}, timeout {report['timeout_rate']:.1%}, mean steps "
+          f"{report['mean_steps']:.1f}")
+    return 0

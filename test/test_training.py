@@ -1,0 +1,100 @@
+"""The in-process episode loop on the real pybullet world: one learning transition per world step, greedy evaluation
+on fixed seeds, the straight baseline, and that training actually learns (an untrained greedy policy cannot)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.fuzzy_q_learning import FuzzyQLearner
+from fuzzy_q_ros.state import StateDesign
+from fuzzy_q_ros.training import (
+    EpisodeStats,
+    NavigationAgent,
+    TrainConfig,
+    evaluate,
+    learner_config,
+    run_episode,
+    stability,
+    train,
+)
+from sim_node.world import World, WorldConfig
+
+EMPTY = WorldConfig(layout="empty")
+
+
+class CountingLearner(FuzzyQLearner):
+    """A real learner that records every transition it learns."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)
+        self.transitions: list[tuple[bool, bool]] = []
+
+    def learn(self, *args: object, terminated: bool, truncated: bool = False) -> float:
+        self.transitions.append((terminated, truncated))
+        return super().learn(*args, terminated=terminated, truncated=truncated)
+
+
+def test_every_world_step_is_one_learning_transition() -> None:
+    learner = CountingLearner(StateDesign().rule_base(), learner_config(2000))
+    agent = NavigationAgent(learner, StateDesign(), learn=True)
+    lengths = []
+    with World(WorldConfig(seed=3)) as world:
+        for _ in range(30):
+            outcome, _, length = run_episode(world, agent)
+            lengths.append(length)
+            assert learner.transitions[-1] == (outcome != "timeout", outcome == "timeout")
+    assert learner.global_step == len(learner.transitions) == sum(lengths) == agent.transitions
+    assert learner.episode == 30
+    assert sum(1 for t in learner.transitions if t[0] or t[1]) == 30
+
+
+def test_training_learns_what_an_untrained_greedy_policy_cannot() -> None:
+    """Zero consequents make the greedy action 0 (heading away from the goal); a few thousand steps fix that."""
+    untrained = FuzzyQLearner(StateDesign().rule_base())
+    assert evaluate(untrained, 10, layout="empty")["success_rate"] == 0.0
+    result = train(TrainConfig(steps=4000, seed=1, world=EMPTY, curve_every=5))
+    assert result.steps >= 4000 and result.learner.global_step == result.steps
+    report = evaluate(result.learner, 20, layout="empty")
+    assert report["success_rate"] >= 0.9
+
+
+def test_evaluate_is_seeded_and_reports_rates() -> None:
+    learner = FuzzyQLearner(StateDesign().rule_base())
+    learner.value_function.q[..., 8] = 1.0
+    first = evaluate(learner, 25, seed=123)
+    again = evaluate(learner, 25, seed=123)
+    assert first == again
+    assert first["seeds"] == [123, 147] and first["episodes"] == 25
+    assert first["success_rate"] + first["collision_rate"] + first["timeout_rate"] == pytest.approx(1.0)
+    straight = evaluate("straight", 25, seed=123)
+    assert straight["outcomes"] == first["outcomes"], "action 8 is 'straight to the goal'"
+    assert evaluate("straight", 10, layout="empty")["success_rate"] == 1.0
+    assert learner.global_step == 0, "evaluation must not learn"
+
+
+def test_episode_stats_and_stability() -> None:
+    stats = EpisodeStats(window=4)
+    for outcome in ("goal", "collision", "goal", "goal", "timeout"):
+        stats.add(outcome)
+    assert stats.rates() == {"success_rate": 0.5, "collision_rate": 0.25, "timeout_rate": 0.25}
+    rates = np.linspace(0.5, 0.9, 10)
+    curve = [{"global_step": 10 * i, "success_rate": r} for i, r in enumerate(rates)]
+    curve[-1]["success_rate"] = 0.8
+    assert stability(curve) == pytest.approx({"best_success_rate": 0.9 - 0.4 / 9, "tail_min_success_rate": 0.8,
+                                              "tail_drop": 0.1 - 0.4 / 9})
+
+
+def test_bad_input_is_refused() -> None:
+    with pytest.raises(FuzzyQError, match="outcome"):
+        EpisodeStats().add("won")
+    with pytest.raises(FuzzyQError, match="episodes"):
+        evaluate("straight", 0)
+    with pytest.raises(FuzzyQError, match="policy"):
+        evaluate("greedy", 5)
+    with pytest.raises(FuzzyQError, match="partitions"):
+        NavigationAgent(FuzzyQLearner(StateDesign(actions=8).rule_base()), StateDesign(), learn=True)
+    agent = NavigationAgent(None, StateDesign(), learn=False, policy="straight")
+    with pytest.raises(FuzzyQError, match="reset"):
+        agent.step(np.full(16, 4.0), np.zeros(16), 0.0, 1.0, reward=0.0, terminated=False, truncated=False)
