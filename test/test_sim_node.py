@@ -65,7 +65,8 @@ class Probe:
             future.set_result(True)
         self.executor.spin_until_future_complete(future, timeout_sec=TIMEOUT_S)
         self._waiters.remove((predicate, future))
-        assert future.done(), f"timed out after {TIMEOUT_S} s waiting for {what}"
+        counts = {name: len(messages) for name, messages in self.messages.items()}
+        assert future.done(), f"timed out after {TIMEOUT_S} s waiting for {what}; received {counts}"
 
     def wait_matched(self) -> None:
         deadline = time.monotonic() + TIMEOUT_S
@@ -84,6 +85,7 @@ def twist(vx: float, vy: float = 0.0) -> Twist:
     return msg
 
 
+@pytest.mark.slow
 def test_lockstep_over_dds_pairs_every_step_and_rejects_non_finite(ros_context: object) -> None:
     sim = subprocess.Popen(
         [sys.executable, "-m", "sim_node.node", "--ros-args", "--params-file", str(CONFIG),
@@ -93,14 +95,15 @@ def test_lockstep_over_dds_pairs_every_step_and_rejects_non_finite(ros_context: 
     probe = Probe(ros_context)
     n = 20
     try:
-        probe.wait(lambda: len(probe.messages["scan"]) >= 1, "the first (latched) observation")
+        probe.wait(lambda: all(probe.messages[name] for name in ("scan", "goal", "step", "pose")),
+                   "the first (latched) observation on every state topic")
         probe.wait_matched()
         for i in range(n):
             probe.commands.publish(twist(0.1))
-            probe.wait(lambda i=i: len(probe.messages["scan"]) >= i + 2 and len(probe.messages["step"]) >= i + 2,
-                       f"the scan of command {i + 1}")
-        probe.wait(lambda: len(probe.messages["goal"]) >= n + 1 and len(probe.messages["pose"]) >= n + 1,
-                   "goals and poses")
+            # like a learner, wait for every message of the step: a sample lost under load is then repaired by
+            # DDS from the writer's KEEP_LAST history before the next step pushes it out
+            probe.wait(lambda i=i: all(len(probe.messages[name]) >= i + 2 for name in ("scan", "goal", "step", "pose")),
+                       f"the messages of command {i + 1}")
         scans = [cv.decode_scan(m, expected_beams=16) for m in probe.messages["scan"]]
         assert len(scans) == n + 1, "exactly one scan per command after the first observation"
         assert [s.stamp_ns for s in scans] == [k * PERIOD_NS for k in range(n + 1)]
