@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 LAYOUT_NAMES = ("random", "empty", "corridor", "cluttered")
 OBSTACLE_KINDS = ("cylinder", "box")
 MAX_TRIES = 2000
+CANDIDATE_BATCH = 32
 CLUTTERED_COUNT = 14
 CLUTTERED_SIZE_MAX = 0.45
 
@@ -162,38 +163,36 @@ def _start_goal(config: WorldConfig, rng: np.random.Generator, layout: Layout) -
 def _random_obstacles(
     config: WorldConfig, rng: np.random.Generator, count: int, size_max: float, keep_free: tuple[tuple, tuple]
 ) -> tuple[Obstacle, ...]:
-    """``count`` random cylinders and boxes keeping ``keep_free`` (start, goal) clear, with ``min_gap`` passages."""
+    """``count`` random cylinders and boxes keeping ``keep_free`` (start, goal) clear, with ``min_gap`` passages.
+
+    Candidates are drawn in batches of ``CANDIDATE_BATCH`` (one numpy call per quantity) and accepted in order.
+    """
     half = config.arena_size / 2.0
     margin = config.robot_radius + config.clearance
     size_min = min(config.obstacle_size_min, size_max)
     placed: list[Obstacle] = []
-    for _ in range(count):
-        for _ in range(MAX_TRIES):
-            kind = "box" if rng.random() < config.box_fraction else "cylinder"
-            if kind == "box":
-                hx, hy = rng.uniform(size_min, size_max, size=2)
-                yaw = float(rng.uniform(-math.pi / 2.0, math.pi / 2.0))
-            else:
-                hx = hy = rng.uniform(size_min, size_max)
-                yaw = 0.0
-            x, y = rng.uniform(-half, half, size=2)
-            candidate = Obstacle(kind, float(x), float(y), (float(hx), float(hy)), yaw)
-            if _fits(candidate, placed, half, config.min_gap) and all(
-                candidate.distance(p[0], p[1]) >= margin for p in keep_free
+    circles: list[tuple[float, float, float]] = []
+    if count == 0:
+        return ()
+    for _ in range(0, count * MAX_TRIES, CANDIDATE_BATCH):
+        boxes = rng.random(CANDIDATE_BATCH) < config.box_fraction
+        sizes = rng.uniform(size_min, size_max, size=(CANDIDATE_BATCH, 2))
+        yaws = rng.uniform(-math.pi / 2.0, math.pi / 2.0, size=CANDIDATE_BATCH)
+        centres = rng.uniform(-half, half, size=(CANDIDATE_BATCH, 2))
+        for box, (hx, hy), yaw, (x, y) in zip(boxes.tolist(), sizes.tolist(), yaws.tolist(), centres.tolist(),
+                                              strict=True):
+            r = math.hypot(hx, hy) if box else hx
+            if half - max(abs(x), abs(y)) - r < config.min_gap or any(
+                math.hypot(x - ox, y - oy) - r - orad < config.min_gap for ox, oy, orad in circles
             ):
+                continue
+            candidate = Obstacle("box", x, y, (hx, hy), yaw) if box else Obstacle("cylinder", x, y, (hx, hx))
+            if all(candidate.distance(p[0], p[1]) >= margin for p in keep_free):
                 placed.append(candidate)
-                break
-        else:
-            raise FuzzyQError(
-                f"could not place {count} obstacles with min_gap {config.min_gap} m in a {config.arena_size} m arena: "
-                "lower obstacle_count, obstacle_size_max or min_gap"
-            )
-    return tuple(placed)
-
-
-def _fits(candidate: Obstacle, placed: list[Obstacle], half: float, min_gap: float) -> bool:
-    """Whether the candidate's bounding circle is ``min_gap`` from the walls and from every placed one."""
-    r = candidate.bounding_radius
-    if half - max(abs(candidate.x), abs(candidate.y)) - r < min_gap:
-        return False
-    return all(math.hypot(candidate.x - o.x, candidate.y - o.y) - r - o.bounding_radius >= min_gap for o in placed)
+                circles.append((x, y, r))
+                if len(placed) == count:
+                    return tuple(placed)
+    raise FuzzyQError(
+        f"could not place {count} obstacles with min_gap {config.min_gap} m in a {config.arena_size} m arena: "
+        "lower obstacle_count, obstacle_size_max or min_gap"
+    )
