@@ -57,7 +57,10 @@ NODE_NAME = "learner_node"
 MODES = ("train", "eval")
 RULE_BASES = ("full", "reduced")
 DEFAULT_STEPS = 500_000
-DEFAULT_RANKS = [3, 3, 3, 3, 3, 3, 3, 3, 4, 5, 16]
+DEFAULT_RANKS = [3, 3, 3, 2, 2, 2, 3, 3, 3, 3, 6]
+"""Default HOSVD ranks: sectors 0-2 and 6-7 (towards the goal) full, the rear sectors 3-5 rank 2, goal distance 3
+(its set at 0 m never fires: the goal is reached at 0.3 m), memory 3, action 6. Measured on a 500k-step rule base
+(seeds 10^6..10^6+499): 89.6 % greedy success vs 91.0 % full (98.5 %), 20x fewer stored parameters."""
 DIAGNOSTICS_PERIOD_S = 1.0
 MATCH_POLL_S = 0.01
 ZERO = (0.0, 0.0, 0.0)

@@ -1,0 +1,78 @@
+"""`fuzzy_q eval` end to end: one JSON object on stdout (despite pybullet's banner), seeded episodes, the straight
+baseline, the reduced rule base with its ranks and compression, and exit-2 refusals without a traceback."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fuzzy_q_ros.checkpoint import save_learner
+from fuzzy_q_ros.fuzzy_q_learning import FuzzyQLearner
+from fuzzy_q_ros.state import StateDesign
+
+pytestmark = pytest.mark.slow
+
+
+def fuzzy_q(*args: str | Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "eval", *map(str, args)], capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def straight_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A rule base whose greedy action is always 'straight to the goal' (action U/2), exactly rank 1 in every mode."""
+    learner = FuzzyQLearner(StateDesign().rule_base())
+    learner.value_function.q[..., 8] = 1.0
+    return save_learner(tmp_path_factory.mktemp("eval") / "straight.npz", learner)
+
+
+def report(*args: str | Path) -> dict:
+    result = fuzzy_q(*args, "--json")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert len(lines) == 1, result.stdout
+    return json.loads(lines[0])
+
+
+def test_learned_straight_and_reduced_agree_on_the_same_seeds(straight_checkpoint: Path) -> None:
+    common = ("--episodes", "30", "--seed", "4242")
+    learned = report("--checkpoint", straight_checkpoint, *common)
+    baseline = report("--policy", "straight", *common)
+    reduced = report("--checkpoint", straight_checkpoint, "--rule-base", "reduced", "--ranks",
+                     "1,1,1,1,1,1,1,1,1,1,1", *common)
+    for key in ("episodes", "success_rate", "collision_rate", "timeout_rate", "mean_steps", "seeds"):
+        assert learned[key] == baseline[key] == reduced[key], key
+    assert learned["seeds"] == [4242, 4271]
+    assert 0.0 < baseline["success_rate"] < 1.0
+    assert baseline["success_rate"] + baseline["collision_rate"] + baseline["timeout_rate"] == pytest.approx(1.0)
+    assert reduced["ranks"] == [1] * 11 and reduced["compression"] > 1000
+    default = report("--checkpoint", straight_checkpoint, "--rule-base", "reduced", "--episodes", "5")
+    assert default["ranks"] == [3, 3, 3, 2, 2, 2, 3, 3, 3, 3, 6] and default["compression"] > 10
+    assert default["seeds"] == [10**6, 10**6 + 4]
+    empty = report("--policy", "straight", "--layout", "empty", "--obstacles", "0", "--episodes", "5")
+    assert empty["success_rate"] == 1.0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [(("--episodes", "3"), "--checkpoint is required"),
+     (("--checkpoint", "/nonexistent.npz"), "no such file"),
+     (("--policy", "straight", "--rule-base", "reduced"), "takes no"),
+     (("--policy", "straight", "--episodes", "0"), "episodes"),
+     (("--policy", "straight", "--layout", "maze"), "layout")],
+)
+def test_bad_arguments_exit_2_with_a_message(args: tuple[str, ...], message: str) -> None:
+    result = fuzzy_q(*args)
+    assert result.returncode == 2
+    assert message in result.stderr and "Traceback" not in result.stderr
+
+
+def test_ranks_that_do_not_fit_are_refused(straight_checkpoint: Path) -> None:
+    result = fuzzy_q("--checkpoint", straight_checkpoint, "--rule-base", "reduced", "--ranks", "2,2")
+    assert result.returncode == 2 and "ranks" in result.stderr and "Traceback" not in result.stderr
+    result = fuzzy_q("--checkpoint", straight_checkpoint, "--ranks", "2,2")
+    assert result.returncode == 2 and "--ranks applies only" in result.stderr
