@@ -176,6 +176,9 @@ class LearnerNode(Node):
             return learner
         if isinstance(vf, RuleBase):
             vf = self._reduce(vf)
+        if self.mode == "train" and learner.config.step_size_schedule != "constant":
+            raise FuzzyQError("parameter step_size_schedule must be 'constant' to learn on the reduced rule base "
+                              "(the visits schedule needs full-size visit counts)")
         if self.mode == "train" and isinstance(vf, ReducedRuleBase):
             vf = ReducedValueFunction.from_reduced(vf, vf.partitions, vf.action_partition)
         reduced = FuzzyQLearner(vf, learner.config, learner.rng)
