@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import subprocess
 import sys
@@ -169,3 +170,36 @@ def test_command_after_terminal_step_starts_the_next_episode(ros_context: object
 def test_wrong_parameter_type_in_process_is_a_fuzzy_q_error(ros_context: object) -> None:
     with pytest.raises(FuzzyQError, match="parameter goal_radius"):
         SimNode(context=ros_context, parameter_overrides=[Parameter("goal_radius", value=-0.1)])
+
+
+def test_realtime_mode_steps_on_its_timer_holding_the_command_and_resets(ros_context: object) -> None:
+    overrides = [Parameter(name, value=value) for name, value in (("mode", "realtime"), ("control_period", 0.02),
+                                                                  ("step_limit", 3), ("layout", "empty"))]
+    node = SimNode(context=ros_context, parameter_overrides=overrides)
+    probe = Probe(ros_context)
+    probe.executor.add_node(node)
+    try:
+        probe.wait_matched()
+        probe.commands.publish(twist(0.5))
+        probe.wait(lambda: node.counters["commands"] == 1, "the command")
+
+        def outcomes() -> list[str]:
+            return [m.status[0].message for m in probe.messages["step"]]
+
+        def reset_after_timeout() -> bool:
+            seen = outcomes()
+            return "timeout" in seen and "reset" in seen[seen.index("timeout") + 1:]
+
+        probe.wait(reset_after_timeout, "a timeout followed by a reset")
+        probe.wait(lambda: len(probe.messages["pose"]) >= len(probe.messages["step"]), "the poses of those steps")
+        assert outcomes()[outcomes().index("timeout") + 1] == "reset"
+        steps = [cv.decode_step(m) for m in probe.messages["step"]]
+        poses = {pose.stamp_ns: (pose.x, pose.y) for pose in map(cv.decode_pose, probe.messages["pose"])}
+        moves = [math.dist(poses[a.stamp_ns], poses[b.stamp_ns]) for a, b in itertools.pairwise(steps)
+                 if b.outcome != "reset" and a.stamp_ns in poses and b.stamp_ns in poses]
+        assert max(moves) == pytest.approx(0.5 * 0.02), "the held command moves the robot on every tick"
+        stamps = [s.stamp_ns for s in steps]
+        assert stamps == [stamps[0] + k * 20_000_000 for k in range(len(stamps))], "one step per tick, no gaps"
+    finally:
+        probe.close()
+        node.destroy_node()
