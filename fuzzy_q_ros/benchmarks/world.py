@@ -10,7 +10,7 @@ an echo process (LaserScan of 16 beams out, Twist back, the same QoS), the ceili
 The two are timed in alternating blocks in one run, both on a private loopback domain. The driver spins an
 explicit ``SingleThreadedExecutor``; ``data.pingpong_spin_once_per_s`` is the same ping-pong driven with
 ``rclpy.spin_once(node, executor=...)``, which adds and removes the node on every call as ``rclpy.spin_once(node)``
-does with the global executor, for comparison.
+does with the global executor, timed in the same alternation, for comparison.
 """
 
 from __future__ import annotations
@@ -156,17 +156,25 @@ def lockstep_vs_pingpong(count: int, rounds: int) -> dict[str, float]:
             wait_until(lambda p=publisher: p.get_subscription_count() > 0, spin_once, what)
         wait_until(lambda: node.count_publishers(cv.SCAN_TOPIC) > 0 and node.count_publishers(PONG_TOPIC) > 0,
                    spin_once, "the /scan and /bench_pong publishers")
+        bare = SingleThreadedExecutor(context=context)
+
+        def spin_once_readding() -> None:
+            rclpy.spin_once(node, executor=bare, timeout_sec=0.5)
+
+        def pingpong_spin_once_rate() -> float:
+            executor.remove_node(node)
+            try:
+                return pingpong.round_trips_per_s(count, spin_once_readding)
+            finally:
+                executor.add_node(node)
+
         lockstep.round_trips_per_s(count, spin_once)
         pingpong.round_trips_per_s(count, spin_once)
-        lock_rates, ping_rates = [], []
+        lock_rates, ping_rates, readd_rates = [], [], []
         for _ in range(rounds):
             lock_rates.append(lockstep.round_trips_per_s(count, spin_once))
             ping_rates.append(pingpong.round_trips_per_s(count, spin_once))
-        executor.remove_node(node)
-        bare = SingleThreadedExecutor(context=context)
-        global_spin = pingpong.round_trips_per_s(
-            count, lambda: rclpy.spin_once(node, executor=bare, timeout_sec=0.5)
-        )
+            readd_rates.append(pingpong_spin_once_rate())
         bare.shutdown()
     finally:
         executor.shutdown()
@@ -180,7 +188,7 @@ def lockstep_vs_pingpong(count: int, rounds: int) -> dict[str, float]:
         "lockstep_steps_per_s": statistics.median(lock_rates),
         "pingpong_roundtrips_per_s": statistics.median(ping_rates),
         "lockstep_over_pingpong": statistics.median(np.asarray(lock_rates) / np.asarray(ping_rates)),
-        "pingpong_spin_once_per_s": global_spin,
+        "pingpong_spin_once_per_s": statistics.median(readd_rates),
     }
 
 
