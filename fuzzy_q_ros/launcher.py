@@ -179,6 +179,16 @@ class Graph:
         """Node name -> process id."""
         return {child.spec.name: child.process.pid for child in self.children}
 
+    def cpu_seconds(self) -> dict[str, float]:
+        """Node name -> user + system CPU seconds so far of each running process (Linux ``/proc/<pid>/stat``)."""
+        tick = os.sysconf("SC_CLK_TCK")
+        seconds = {}
+        for child in self.children:
+            with contextlib.suppress(FileNotFoundError, ProcessLookupError):
+                fields = Path(f"/proc/{child.process.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                seconds[child.spec.name] = (int(fields[11]) + int(fields[12])) / tick
+        return seconds
+
     def check(self) -> None:
         """Raise :class:`NodeExitedError` (after stopping the others) if any node process has ended."""
         for child in self.children:

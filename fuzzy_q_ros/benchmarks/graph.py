@@ -108,6 +108,7 @@ def train_graph(steps: int, out: Path) -> dict[str, float]:
         "decision_latency_ms_p50": learner["decision_latency_us_p50"] / 1000.0,
         "decision_latency_ms_p99": learner["decision_latency_us_p99"] / 1000.0,
         "graph_wall_time_s": seconds,
+        "cpu_us_per_step": record.cpu_us_per_step(),
         "graph_steps": learner["transitions"],
         "graph_episodes": learner["episodes"],
     }

@@ -95,6 +95,10 @@ class RunRecord:
     budget_at: int | None = None
     """Sim /diagnostics received when the learner first reported ``budget_reached``."""
     first_episode_time: float | None = None
+    cpu_first: tuple[int, dict[str, float]] | None = None
+    """(learner global step, CPU seconds per node) at the first episode report."""
+    cpu_done: tuple[int, dict[str, float]] | None = None
+    """The same when the counters settled."""
     last_change: float = field(default_factory=time.monotonic)
 
     def on_episode(self, result: Any, now: float) -> None:
@@ -115,6 +119,14 @@ class RunRecord:
         self.received[name] = self.received.get(name, 0) + 1
         if name == "learner_node" and counters.get("budget_reached") and self.budget_at is None:
             self.budget_at = self.received.get("sim_node", 0)
+
+    def cpu_us_per_step(self) -> dict[str, float]:
+        """CPU µs per learning step of each node between the first episode report and the end (user + system)."""
+        if self.cpu_first is None or self.cpu_done is None or self.cpu_done[0] <= self.cpu_first[0]:
+            return {}
+        steps = self.cpu_done[0] - self.cpu_first[0]
+        return {name: 1e6 * (self.cpu_done[1][name] - self.cpu_first[1][name]) / steps
+                for name in self.cpu_done[1] if name in self.cpu_first[1]}
 
     def done(self) -> bool:
         """The learner reached its budget and the sim has reported (twice) since: every counter is final."""
@@ -178,6 +190,8 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
         while not record.done():
             executor.spin_once(timeout_sec=0.05)
             graph.check()
+            if record.cpu_first is None and record.episodes:
+                record.cpu_first = (record.episodes[0]["global_step"], graph.cpu_seconds())
             now = time.monotonic()
             if now - record.last_change > STALL_TIMEOUT_S:
                 raise FuzzyQError(f"the graph made no progress for {STALL_TIMEOUT_S:.0f} s (counters: "
@@ -186,6 +200,7 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
                 shown = now
                 progress(record)
         seconds = time.monotonic() - began
+        record.cpu_done = (record.counters["learner_node"].get("global_step", 0), graph.cpu_seconds())
         graph.stop_checked()
     finally:
         graph.stop()
@@ -254,6 +269,7 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
         "steps_per_s": training_steps / training_s if training_s > 0 else None,
         "decision_latency_ms_p50": learner.get("decision_latency_us_p50", math.nan) / 1000.0,
         "decision_latency_ms_p99": learner.get("decision_latency_us_p99", math.nan) / 1000.0,
+        "cpu_us_per_step": record.cpu_us_per_step(),
         "transitions_match": sim.get("steps") == learner.get("transitions"),
         "episodes_missed_by_cli": missing,
         "counters": record.counters,
