@@ -83,7 +83,7 @@ class Driver:
     """This process's side: counts replies and sends the next request from the reply callback."""
 
     def __init__(self, node, publisher, message, *, reply_type, reply_topic: str, reply_qos) -> None:
-        self.node, self.publisher, self.message = node, publisher, message
+        self.publisher, self.message = publisher, message
         self.replies = 0
         self.target = 0
         node.create_subscription(reply_type, reply_topic, self._on_reply, reply_qos)
@@ -93,13 +93,12 @@ class Driver:
         if self.replies < self.target:
             self.publisher.publish(self.message)
 
-    def round_trips_per_s(self, count: int, spin_once, first_request: bool = True) -> float:
+    def round_trips_per_s(self, count: int, spin_once) -> float:
         """Drive ``count`` round trips spinning with ``spin_once()``; round trips per second."""
         self.replies, self.target = 0, count
         deadline = time.monotonic() + 60.0
         start = time.perf_counter()
-        if first_request:
-            self.publisher.publish(self.message)
+        self.publisher.publish(self.message)
         while self.replies < count:
             if time.monotonic() > deadline:
                 raise RuntimeError(f"only {self.replies} of {count} replies within 60 s")
