@@ -16,7 +16,7 @@ pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` e
 
 from fuzzy_q_ros.checkpoint import load_learner
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+pytestmark = pytest.mark.ros
 RERUN = str(Path(sys.executable).with_name("rerun"))
 EPISODES = 6
 
@@ -33,6 +33,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict, dict]:
     return out, json.loads(done.stdout), json.loads((out / "summary.json").read_text())
 
 
+@pytest.mark.slow
 def test_every_simulated_step_became_exactly_one_transition(run: tuple[Path, dict, dict]) -> None:
     _, printed, summary = run
     sim, learner = summary["counters"]["sim_node"], summary["counters"]["learner_node"]
@@ -58,6 +59,7 @@ def _cumulative(values: list[int]) -> list[int]:
     return out
 
 
+@pytest.mark.slow
 def test_checkpoint_loads_with_the_run_s_progress(run: tuple[Path, dict, dict]) -> None:
     out, _, summary = run
     learner = load_learner(out / "checkpoint.npz")
@@ -65,6 +67,7 @@ def test_checkpoint_loads_with_the_run_s_progress(run: tuple[Path, dict, dict]) 
     assert summary["eval"]["episodes"] == 2
 
 
+@pytest.mark.slow
 def test_recording_reads_back_with_rerun(run: tuple[Path, dict, dict]) -> None:
     out, _, _ = run
     path = out / "fuzzy_q.rrd"
@@ -77,3 +80,16 @@ def test_recording_reads_back_with_rerun(run: tuple[Path, dict, dict]) -> None:
     assert expected <= entities, expected - entities
     assert any(entity.startswith("/singular_values/latest/mode") for entity in entities), entities
     assert any(entity.startswith("/arena/obstacles/") for entity in entities), entities
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--resume", "no/such/checkpoint.npz"], "--resume: no checkpoint at no/such/checkpoint.npz"),
+    (["--episodes", "0"], "must be >= 1"),
+    (["--episodes", "3", "--steps", "100"], "not allowed with argument"),
+])
+def test_bad_arguments_are_refused_without_traceback(argv: list[str], message: str, tmp_path: Path) -> None:
+    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(tmp_path), *argv],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert message in done.stderr
+    assert "Traceback" not in done.stderr

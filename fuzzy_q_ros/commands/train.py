@@ -17,6 +17,7 @@ import argparse
 import contextlib
 import json
 import math
+import signal
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -36,6 +37,9 @@ LAYOUTS = ("random", "cluttered", "corridor", "empty")
 RULE_BASES = ("full", "reduced")
 PROGRESS_PERIOD_S = 1.0
 STALL_TIMEOUT_S = 60.0
+DEFAULT_STEPS = 150_000
+"""The default budget: what the three-process graph trains in under 10 minutes on a 2-core machine (measured
+~300 steps/s under load, README "Training")."""
 SETTLE_DIAGNOSTICS = 2
 """Sim /diagnostics messages to wait for after the learner reports its budget (the second one is surely newer)."""
 
@@ -68,7 +72,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     budget.add_argument("--episodes", type=_positive, help="train for this many episodes")
     budget.add_argument("--steps", type=_positive,
                         help="train until the first episode end at or after this many learning steps "
-                             "(default 300000, the in-process training default)")
+                             f"(default {DEFAULT_STEPS})")
     parser.add_argument("--seed", type=_non_negative, default=0,
                         help="seed of the world's episode sequence and of the learner's exploration (default 0)")
     parser.add_argument("--layout", choices=LAYOUTS, default="random", help="world layout (default random)")
@@ -295,7 +299,12 @@ def final_eval(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any] | N
     return result
 
 
+def _terminate(signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def run(args: argparse.Namespace) -> int:
+    signal.signal(signal.SIGTERM, _terminate)
     out = args.out
     if args.resume is not None and not args.resume.is_file():
         raise FuzzyQError(f"--resume: no checkpoint at {args.resume}")
@@ -306,9 +315,7 @@ def run(args: argparse.Namespace) -> int:
     if args.resume is not None:
         args.resume = args.resume.resolve()
     with stdout_to_stderr() if args.json else contextlib.nullcontext():
-        from fuzzy_q_ros.training import TrainConfig
-
-        steps = None if args.episodes else (args.steps or TrainConfig().steps)
+        steps = None if args.episodes else (args.steps or DEFAULT_STEPS)
         parameters = node_parameters(args, out, steps)
         progress = ProgressLine(steps, args.episodes)
         try:
