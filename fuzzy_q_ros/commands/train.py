@@ -318,6 +318,9 @@ def run(args: argparse.Namespace) -> int:
         steps = None if args.episodes else (args.steps or DEFAULT_STEPS)
         parameters = node_parameters(args, out, steps)
         progress = ProgressLine(steps, args.episodes)
+        if args.live_viewer:
+            print("fuzzy_q train: live viewer at http://127.0.0.1:9090 (monitor_node's web_viewer_port)",
+                  file=sys.stderr)
         try:
             record, seconds = run_graph(out, parameters, progress)
         finally:
