@@ -21,6 +21,15 @@ core gets the new slice ``wᵀ R_n``, i.e. the accumulated update along ``w`` is
 brief's "core padded with zeros" would discard it). ``R_n`` keeps the rest; the other modes' accumulators get a
 zero block for the new direction. Orthonormality is kept exactly, so the projection formula stays valid.
 
+Cost. The core update is the outer product of the N + 1 small vectors (∏ r multiply-adds). The residual tracking
+is batched: each update's vectors wait in a buffer of up to :data:`RESIDUAL_BATCH` rows, and the buffer is added
+to the R_n in one product per mode (``R_n += Pᵀ O`` with P the scaled residual rows (B, I_n) and O the batched
+leave-one-out outer products (B, ∏_{k≠n} r_k)), whenever the R_n are read (norms, profile, growth, refinement,
+checkpoint) or the buffer is full. Growth is still decided at the very update where ‖R_n‖_F first exceeds the
+threshold: an upper bound ‖R_n‖ + Σ |α δ| ‖ρ_n‖ ∏_{k≠n} ‖m_kʳ‖ is kept per mode for O(N) per update (with
+‖ρ_n‖² = ‖m_n‖² − ‖m_nʳ‖², the bases being orthonormal), and the buffer is flushed and the exact norms checked
+whenever the bound crosses the threshold. ``track_residuals=False`` (fixed ranks only) skips the tracking.
+
 Bases that are not orthonormal (after Method 2 or the SN/NN transforms) are made orthonormal by a QR absorbed into
 the core on construction (same function). Step sizes: only the constant schedule; the ``visits`` schedule needs a
 visit count per rule, i.e. a full-size tensor, which is what the reduced form avoids (FuzzyQError).
@@ -41,12 +50,21 @@ from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.fast_adaption import orthonormalise
 from fuzzy_q_ros.fuzzy_q_learning import StepSize
 from fuzzy_q_ros.hosvd import ReducedRuleBase, mode_product, multi_mode_product, unfold
-from fuzzy_q_ros.inference import Antecedents
+from fuzzy_q_ros.inference import RECENT_FIRINGS, Antecedents
 from fuzzy_q_ros.refinement import plan_refinement, refine_consequents, refine_reduced
 from fuzzy_q_ros.ruspini import RuspiniPartition
 
 ORTHONORMAL_ATOL = 1e-12
 """Bases with max |UᵀU − I| above this are orthonormalised (QR) on construction; others are kept bit for bit."""
+
+RESIDUAL_BATCH = 64
+"""Most updates buffered before they are added to the residual accumulators (fewer when ∏ r is large)."""
+
+BUFFER_ENTRIES = 1 << 18
+"""Cap on buffered rows × ∏ r, so a flush's leave-one-out products stay within a few MB."""
+
+BOUND_SLACK = 1e-14
+"""Added under the square root of ‖m_n‖² − ‖m_nʳ‖², so that rounding never lets the growth bound undershoot."""
 
 
 @dataclass
@@ -87,6 +105,9 @@ class ReducedValueFunction:
         fixed ranks (the residuals are still tracked and reported).
     max_ranks : sequence of int, optional
         Per mode (N + 1 values) the largest rank growth may reach; default the mode sizes.
+    track_residuals : bool
+        Accumulate the unrepresented updates R_n (default). ``False`` only with fixed ranks: the updates of the
+        core are the same, the R_n are not kept (cheaper per step; residual norms and profiles are unavailable).
     """
 
     checkpoint_kind = "reduced_learning"
@@ -100,6 +121,7 @@ class ReducedValueFunction:
         *,
         growth_threshold: float | None = None,
         max_ranks: Sequence[int] | None = None,
+        track_residuals: bool = True,
     ) -> None:
         self.antecedents = Antecedents(partitions)
         self.action_partition = action_partition
@@ -116,6 +138,10 @@ class ReducedValueFunction:
         if growth_threshold is not None and not (math.isfinite(growth_threshold) and growth_threshold > 0):
             raise FuzzyQError(f"growth_threshold must be a finite number > 0 or None, got {growth_threshold!r}")
         self.growth_threshold = growth_threshold
+        if not isinstance(track_residuals, bool) or (growth_threshold is not None and not track_residuals):
+            raise FuzzyQError(f"track_residuals must be a bool, and True when ranks grow (growth_threshold "
+                              f"{growth_threshold!r}), got {track_residuals!r}")
+        self.track_residuals = track_residuals
         self.max_ranks = self.shape if max_ranks is None else tuple(int(rank) for rank in max_ranks)
         if len(self.max_ranks) != len(self.shape) or any(
             not rank <= maximum <= size for rank, maximum, size in zip(self.ranks, self.max_ranks, self.shape,
@@ -123,19 +149,22 @@ class ReducedValueFunction:
         ):
             raise FuzzyQError(f"max_ranks {self.max_ranks} must lie between the ranks {self.ranks} and the mode sizes "
                               f"{self.shape}")
-        self.residuals = [np.zeros((size, self.core.size // rank)) for size, rank in zip(self.shape, self.ranks,
-                                                                                         strict=True)]
+        self._residuals = [np.zeros((size, self.core.size // rank)) if track_residuals else np.zeros((size, 0))
+                           for size, rank in zip(self.shape, self.ranks, strict=True)]
         self.version = 0
         self.updates = 0
         self.growths: list[RankGrowth] = []
+        self._recent: list[tuple[object, ReducedFiring]] = []
+        self._layout_version = -1
+        self._reset_buffer()
 
     @classmethod
     def from_reduced(cls, reduced: ReducedRuleBase, partitions: Sequence[RuspiniPartition],
                      action_partition: RuspiniPartition, *, growth_threshold: float | None = None,
-                     max_ranks: Sequence[int] | None = None) -> ReducedValueFunction:
+                     max_ranks: Sequence[int] | None = None, track_residuals: bool = True) -> ReducedValueFunction:
         """From the result of :func:`fuzzy_q_ros.hosvd.hosvd` on a rule base's q (state modes, then action)."""
         return cls(reduced.core, reduced.bases, partitions, action_partition, growth_threshold=growth_threshold,
-                   max_ranks=max_ranks)
+                   max_ranks=max_ranks, track_residuals=track_residuals)
 
     @property
     def partitions(self) -> tuple[RuspiniPartition, ...]:
@@ -156,6 +185,14 @@ class ReducedValueFunction:
     def stored_parameters(self) -> int:
         """Stored parameters: core ∏ r plus bases Σ I_n r_n (the residual accumulators are working memory)."""
         return int(self.core.size + sum(basis.size for basis in self.bases))
+
+    @property
+    def residuals(self) -> list[np.ndarray]:
+        """R_n per mode, shapes (I_n, ∏_{k≠n} r_k), with every buffered update added (FuzzyQError if untracked)."""
+        if not self.track_residuals:
+            raise FuzzyQError("residuals are not tracked (track_residuals=False)")
+        self._flush()
+        return self._residuals
 
     @property
     def residual_norms(self) -> tuple[float, ...]:
@@ -188,17 +225,33 @@ class ReducedValueFunction:
         return float(self.action_partition.centres[action])
 
     def firing(self, state: np.ndarray) -> ReducedFiring:
-        """The sparse memberships of ``state`` (N,) (clamped to the partitions)."""
+        """The sparse memberships of ``state`` (N,) (clamped to the partitions).
+
+        The antecedents keep the last few states' firings; a repeated state gets the same ReducedFiring back, so
+        its reduced memberships are computed once (a learning loop asks for s' three times).
+        """
         firing = self.antecedents.firing(state)
-        return ReducedFiring(firing.lower, firing.upper_weights)
+        for known, reduced in self._recent:
+            if known is firing:
+                return reduced
+        reduced = ReducedFiring(firing.lower, firing.upper_weights)
+        if len(self._recent) >= RECENT_FIRINGS:
+            del self._recent[0]
+        self._recent.append((firing, reduced))
+        return reduced
 
     def reduced_memberships(self, firing: ReducedFiring) -> list[np.ndarray]:
-        """Eq. 8: m_nʳ = U_nᵀ m_n = (1 − w) U_n[k] + w U_n[k + 1] for each state mode, shapes (r_n,)."""
+        """Eq. 8: m_nʳ = U_nᵀ m_n = (1 − w) U_n[k] + w U_n[k + 1] for each state mode, shapes (r_n,).
+
+        All modes at once from the stacked bases (zero-padded to the largest rank): two gathers and one
+        weighted sum, then per-mode views.
+        """
         if firing.version != self.version:
-            firing.reduced = [
-                (1.0 - w) * basis[k] + w * basis[k + 1]
-                for basis, k, w in zip(self.bases, firing.lower, firing.upper_weights, strict=False)
-            ]
+            rows, offsets, ranks = self._stacked_bases()
+            index = offsets + firing.lower
+            weights = firing.upper_weights[:, None]
+            stacked = (1.0 - weights) * rows[index] + weights * rows[index + 1]
+            firing.reduced = [stacked[mode, :rank] for mode, rank in enumerate(ranks)]
             firing.version = self.version
         return firing.reduced
 
@@ -222,16 +275,13 @@ class ReducedValueFunction:
                               "counts would need a full-size tensor")
         scale = step.alpha * td_error
         vectors = [*self.reduced_memberships(firing), self.bases[-1][action]]
-        prefixes, suffixes = [np.ones(1)], [np.ones(1)]
-        for vector, reverse in zip(vectors, reversed(vectors), strict=True):
-            prefixes.append(np.multiply.outer(prefixes[-1], vector).ravel())
-            suffixes.append(np.multiply.outer(reverse, suffixes[-1]).ravel())
-        self.core += scale * prefixes[-1].reshape(self.core.shape)
-        others = [np.multiply.outer(prefixes[mode], suffixes[-mode - 2]).ravel() for mode in range(len(vectors))]
-        self._accumulate(firing, action, vectors, others, scale)
+        update = vectors[0]
+        for vector in vectors[1:]:
+            update = np.multiply.outer(update, vector).ravel()
+        self.core += scale * update.reshape(self.core.shape)
         self.updates += 1
-        if self.growth_threshold is not None:
-            self._grow_where_needed()
+        if self.track_residuals:
+            self._buffer(firing, action, vectors, scale)
 
     def refine(self, mode: int, new_centres: ArrayLike) -> None:
         """Insert ``new_centres`` into state dimension ``mode`` (partition refinement, interpolated consequents).
@@ -244,27 +294,34 @@ class ReducedValueFunction:
         if not 0 <= mode < len(self.partitions):
             raise FuzzyQError(f"mode {mode} is not a state dimension (0..{len(self.partitions) - 1})")
         refinement = plan_refinement(self.partitions[mode], new_centres)
+        self._flush()
         refined = refine_reduced(self.core, self.bases, mode, refinement)
         partitions = [refined.partition if k == mode else p for k, p in enumerate(self.partitions)]
         self.antecedents = Antecedents(partitions)
+        self._recent.clear()
         self.shape = (*self.antecedents.shape, self.action_partition.size)
         self.core, bases = orthonormalise(refined.core, refined.bases)
         self.bases = list(bases)
-        change = bases[mode].T @ refined.bases[mode]
-        for other in range(len(self.bases)):
-            if other != mode:
-                self.residuals[other] = self._transform_residual(other, mode, change)
-        interpolated = refine_consequents(self.residuals[mode], 0, refinement)
-        self.residuals[mode] = interpolated - bases[mode] @ (bases[mode].T @ interpolated)
+        if self.track_residuals:
+            change = bases[mode].T @ refined.bases[mode]
+            for other in range(len(self.bases)):
+                if other != mode:
+                    self._residuals[other] = self._transform_residual(other, mode, change)
+            interpolated = refine_consequents(self._residuals[mode], 0, refinement)
+            self._residuals[mode] = interpolated - bases[mode] @ (bases[mode].T @ interpolated)
+        else:
+            self._residuals[mode] = np.zeros((self.shape[mode], 0))
         self.max_ranks = tuple(size if k == mode else rank for k, (rank, size) in
                                enumerate(zip(self.max_ranks, self.shape, strict=True)))
         self.version += 1
+        self._reset_buffer()
 
     def checkpoint_arrays(self) -> dict[str, np.ndarray]:
         """``core``, ``basis_<k>``, ``residual_<k>`` per mode, ``state_centres_<n>``, ``action_centres``."""
         arrays = {"core": self.core, "action_centres": self.action_partition.centres}
         arrays.update({f"basis_{k}": basis for k, basis in enumerate(self.bases)})
-        arrays.update({f"residual_{k}": residual for k, residual in enumerate(self.residuals)})
+        if self.track_residuals:
+            arrays.update({f"residual_{k}": residual for k, residual in enumerate(self.residuals)})
         arrays.update({f"state_centres_{n}": p.centres for n, p in enumerate(self.partitions)})
         return arrays
 
@@ -273,85 +330,172 @@ class ReducedValueFunction:
         return {
             "state_sizes": list(self.antecedents.shape), "n_actions": self.n_actions, "ranks": list(self.ranks),
             "growth_threshold": self.growth_threshold, "max_ranks": list(self.max_ranks), "updates": self.updates,
+            "track_residuals": self.track_residuals,
             "growths": [[g.update, g.mode, g.rank, g.residual_norm] for g in self.growths],
         }
 
     @classmethod
     def from_checkpoint(cls, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any],
                         path: Path) -> ReducedValueFunction:
-        """Rebuild from :meth:`checkpoint_arrays` / :meth:`checkpoint_meta`; FuzzyQError naming ``path`` otherwise."""
+        """Rebuild from :meth:`checkpoint_arrays` / :meth:`checkpoint_meta`; FuzzyQError naming ``path`` otherwise.
+
+        Checkpoints written before ``track_residuals`` existed always tracked them (meta without the key).
+        """
         try:
             n_states = len(meta["state_sizes"])
             partitions = [RuspiniPartition(arrays[f"state_centres_{n}"]) for n in range(n_states)]
             bases = [arrays[f"basis_{k}"] for k in range(n_states + 1)]
+            tracked = meta.get("track_residuals", True)
             value_function = cls(arrays["core"], bases, partitions, RuspiniPartition(arrays["action_centres"]),
-                                 growth_threshold=meta["growth_threshold"], max_ranks=meta["max_ranks"])
-            residuals = [np.asarray(arrays[f"residual_{k}"], dtype=float) for k in range(n_states + 1)]
+                                 growth_threshold=meta["growth_threshold"], max_ranks=meta["max_ranks"],
+                                 track_residuals=tracked)
+            residuals = ([np.asarray(arrays[f"residual_{k}"], dtype=float) for k in range(n_states + 1)] if tracked
+                         else value_function._residuals)
         except KeyError as error:
             raise FuzzyQError(f"checkpoint {path}: missing entry {error} of a reduced-learning rule base") from None
         except (TypeError, ValueError) as error:
             raise FuzzyQError(f"checkpoint {path}: {error}") from None
-        if [r.shape for r in residuals] != [r.shape for r in value_function.residuals]:
+        if [r.shape for r in residuals] != [r.shape for r in value_function._residuals]:
             raise FuzzyQError(f"checkpoint {path}: residual accumulators do not match the ranks {value_function.ranks}")
-        value_function.residuals = residuals
+        value_function._residuals = residuals
+        value_function._reset_buffer()
         value_function.updates = int(meta["updates"])
         value_function.growths = [RankGrowth(int(u), int(m), int(r), float(n)) for u, m, r, n in meta["growths"]]
         return value_function
 
-    def _accumulate(self, firing: ReducedFiring, action: int, vectors: list[np.ndarray], others: list[np.ndarray],
-                    scale: float) -> None:
-        """R_n += α δ · ρ_n ∘ (⊗_{k≠n} m_kʳ) for every mode whose basis does not span its space.
+    def _stacked_bases(self) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+        """The state bases stacked row-wise, zero-padded to the largest rank, with each mode's first row."""
+        if self._layout_version != self.version:
+            state_bases = self.bases[:-1]
+            ranks = tuple(basis.shape[1] for basis in state_bases)
+            rows = np.zeros((sum(basis.shape[0] for basis in state_bases), max(ranks)))
+            offsets = np.cumsum([0, *(basis.shape[0] for basis in state_bases[:-1])])
+            for offset, basis in zip(offsets, state_bases, strict=True):
+                rows[offset:offset + basis.shape[0], :basis.shape[1]] = basis
+            self._layout = rows, offsets, ranks
+            self._layout_version = self.version
+        return self._layout
 
-        ``others[n]`` is the flattened ⊗_{k≠n} m_kʳ (from prefix and suffix outer products: 3 per mode, not N).
+    def _reset_buffer(self) -> None:
+        """An empty update buffer for the current ranks; the growth bounds restart from the exact norms."""
+        ranks = self.ranks
+        self._capacity = max(1, min(RESIDUAL_BATCH, BUFFER_ENTRIES // self.core.size))
+        self._starts = np.cumsum([0, *ranks])
+        self._pending = 0
+        self._pending_vectors = np.empty((self._capacity, self._starts[-1]))
+        self._pending_lower = np.empty((self._capacity, len(self.partitions)), dtype=np.intp)
+        self._pending_weights = np.empty((self._capacity, len(self.partitions)))
+        self._pending_actions = np.empty(self._capacity, dtype=np.intp)
+        self._pending_scales = np.empty(self._capacity)
+        self._tracked_modes = [mode for mode, (rank, size) in enumerate(zip(ranks, self.shape, strict=True))
+                               if rank < size]
+        self._growable = np.array([rank < maximum for rank, maximum in zip(ranks, self.max_ranks, strict=True)])
+        self._bounds = np.zeros(len(ranks))
+        if self.growth_threshold is not None and self.track_residuals:
+            self._bounds[:] = [math.sqrt(float(np.vdot(r, r))) for r in self._residuals]
+
+    def _buffer(self, firing: ReducedFiring, action: int, vectors: list[np.ndarray], scale: float) -> None:
+        """Queue one update's share of the residuals; flush and grow when needed (module docstring, Cost)."""
+        row = self._pending
+        flat = self._pending_vectors[row]
+        np.concatenate(vectors, out=flat)
+        self._pending_lower[row] = firing.lower
+        self._pending_weights[row] = firing.upper_weights
+        self._pending_actions[row] = action
+        self._pending_scales[row] = scale
+        self._pending = row + 1
+        grow = False
+        if self.growth_threshold is not None:
+            squares = np.add.reduceat(flat * flat, self._starts[:-1])
+            norms = np.sqrt(squares)
+            before = np.ones_like(norms)
+            before[1:] = np.cumprod(norms[:-1])
+            after = np.ones_like(norms)
+            after[:-1] = np.cumprod(norms[:0:-1])[::-1]
+            weights = firing.upper_weights
+            memberships = np.ones_like(norms)
+            memberships[:-1] = 1.0 - 2.0 * weights * (1.0 - weights)
+            outside = np.sqrt(np.maximum(memberships - squares, 0.0) + BOUND_SLACK)
+            self._bounds += abs(scale) * (1.0 + 1e-12) * outside * before * after
+            grow = bool(np.any((self._bounds > self.growth_threshold) & self._growable))
+        if grow or self._pending == self._capacity:
+            self._flush()
+            if grow:
+                self._grow_where_needed()
+
+    def _flush(self) -> None:
+        """R_n += Σ_t α δ_t · ρ_n^t ∘ (⊗_{k≠n} m_kʳ,t) for the buffered updates, one product per tracked mode.
+
+        The leave-one-out products come from batched prefix and suffix outer products (3 per mode, not N).
         """
-        for mode, basis in enumerate(self.bases):
-            if basis.shape[1] == basis.shape[0]:
-                continue
-            membership = np.zeros(basis.shape[0])
-            if mode < len(firing.lower):
-                k, w = firing.lower[mode], firing.upper_weights[mode]
-                membership[k] += 1.0 - w
-                membership[k + 1] += w
+        count = self._pending
+        if not count:
+            return
+        self._pending = 0
+        vectors = [self._pending_vectors[:count, start:stop] for start, stop in zip(self._starts[:-1],
+                                                                                      self._starts[1:], strict=True)]
+        prefixes, suffixes = [np.ones((count, 1))], [np.ones((count, 1))]
+        for vector, reverse in zip(vectors[:-1], vectors[:0:-1], strict=True):
+            prefixes.append((prefixes[-1][:, :, None] * vector[:, None, :]).reshape(count, -1))
+            suffixes.append((reverse[:, :, None] * suffixes[-1][:, None, :]).reshape(count, -1))
+        scales = self._pending_scales[:count, None]
+        rows = np.arange(count)
+        n_states = len(self.partitions)
+        for mode in self._tracked_modes:
+            others = (prefixes[mode][:, :, None] * suffixes[-mode - 1][:, None, :]).reshape(count, -1)
+            basis = self.bases[mode]
+            memberships = np.zeros((count, basis.shape[0]))
+            if mode < n_states:
+                lower, weights = self._pending_lower[:count, mode], self._pending_weights[:count, mode]
+                memberships[rows, lower] += 1.0 - weights
+                memberships[rows, lower + 1] += weights
             else:
-                membership[action] = 1.0
-            residual = membership - basis @ vectors[mode]
-            self.residuals[mode] += np.multiply.outer(scale * residual, others[mode])
+                memberships[rows, self._pending_actions[:count]] = 1.0
+            residual = memberships - vectors[mode] @ basis.T
+            self._residuals[mode] += (scales * residual).T @ others
 
     def _transform_residual(self, other: int, mode: int, matrix: np.ndarray) -> np.ndarray:
         """R_other with its core coordinates of ``mode`` multiplied by ``matrix`` (r_new, r_old)."""
         shape = [rank for k, rank in enumerate(self.ranks) if k != other]
         position = mode if mode < other else mode - 1
         shape[position] = matrix.shape[1]
-        tensor = self.residuals[other].reshape(self.shape[other], *shape)
+        tensor = self._residuals[other].reshape(self.shape[other], *shape)
         return mode_product(tensor, matrix, position + 1).reshape(self.shape[other], -1)
 
     def _grow_where_needed(self) -> None:
+        """Grow every mode whose exact ‖R_n‖_F exceeds the threshold (buffer flushed); reset the bounds."""
+        grown = False
         for mode in range(len(self.bases)):
-            norm = math.sqrt(float(np.vdot(self.residuals[mode], self.residuals[mode])))
+            norm = math.sqrt(float(np.vdot(self._residuals[mode], self._residuals[mode])))
             if norm > self.growth_threshold and self.ranks[mode] < self.max_ranks[mode]:
-                self._grow(mode, norm)
+                grown = self._grow(mode, norm) or grown
+        if grown:
+            self._reset_buffer()
+        else:
+            self._bounds[:] = [math.sqrt(float(np.vdot(r, r))) for r in self._residuals]
 
-    def _grow(self, mode: int, norm: float) -> None:
-        """Add the dominant direction of R_mode to U_mode, absorb R_mode along it into the core."""
-        residual, basis = self.residuals[mode], self.bases[mode]
+    def _grow(self, mode: int, norm: float) -> bool:
+        """Add the dominant direction of R_mode to U_mode, absorb R_mode along it into the core (True if grown)."""
+        residual, basis = self._residuals[mode], self.bases[mode]
         _, vectors = np.linalg.eigh(residual @ residual.T)
         direction = vectors[:, -1]
         for _ in range(2):
             direction = direction - basis @ (basis.T @ direction)
         length = float(np.linalg.norm(direction))
         if length <= 1e-8:
-            return
+            return False
         direction /= length
         coefficients = direction @ residual
         other_shape = [rank for k, rank in enumerate(self.ranks) if k != mode]
         new_slice = np.moveaxis(coefficients.reshape(1, *other_shape), 0, mode)
         self.core = np.concatenate([self.core, new_slice], axis=mode)
         self.bases[mode] = np.column_stack([basis, direction])
-        self.residuals[mode] = residual - np.outer(direction, coefficients)
+        self._residuals[mode] = residual - np.outer(direction, coefficients)
         embed = np.eye(self.ranks[mode], self.ranks[mode] - 1)
         for other in range(len(self.bases)):
             if other != mode:
-                self.residuals[other] = self._transform_residual(other, mode, embed)
+                self._residuals[other] = self._transform_residual(other, mode, embed)
         self.version += 1
         self.growths.append(RankGrowth(self.updates, mode, self.ranks[mode], norm))
+        return True
 

@@ -142,3 +142,40 @@ def test_bad_use_raises():
         partial_value_function(threshold=-1.0)
     with pytest.raises(FuzzyQError, match="do not fit"):
         ReducedValueFunction(np.zeros((2, 2, 2, 2)), [np.eye(2)] * 4, PARTITIONS, ACTIONS)
+
+
+def test_batched_residuals_and_growth_match_update_by_update_tracking(monkeypatch):
+    from fuzzy_q_ros import reduced_learning
+
+    def run(batch):
+        monkeypatch.setattr(reduced_learning, "RESIDUAL_BATCH", batch)
+        value_function = partial_value_function(threshold=0.8)
+        rng = np.random.default_rng(7)
+        for _ in range(150):
+            value_function.td_update(value_function.firing(rng.uniform(-0.1, 1.1, 3)), int(rng.integers(4)),
+                                     float(rng.normal()), StepSize(0.3, 0.0))
+        return value_function
+
+    batched, single = run(64), run(1)
+    assert [(g.update, g.mode, g.rank) for g in batched.growths] == [(g.update, g.mode, g.rank) for g in single.growths]
+    assert batched.growths
+    np.testing.assert_allclose(batched.to_tensor(), single.to_tensor(), rtol=0, atol=1e-12)
+    for mine, oracle in zip(batched.residuals, single.residuals, strict=True):
+        np.testing.assert_allclose(mine, oracle, rtol=0, atol=1e-12)
+
+
+def test_untracked_residuals_learn_the_same_core():
+    tracked, untracked = partial_value_function(threshold=None), partial_value_function(threshold=None)
+    untracked = ReducedValueFunction(untracked.core, untracked.bases, PARTITIONS, ACTIONS, track_residuals=False)
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        state, action, td_error = rng.uniform(-0.1, 1.1, 3), int(rng.integers(4)), float(rng.normal())
+        for value_function in (tracked, untracked):
+            value_function.td_update(value_function.firing(state), action, td_error, StepSize(0.3, 0.0))
+    np.testing.assert_array_equal(untracked.core, tracked.core)
+    assert tracked.residual_norms[0] > 0
+    with pytest.raises(FuzzyQError, match="not tracked"):
+        _ = untracked.residual_norms
+    with pytest.raises(FuzzyQError, match="track_residuals"):
+        ReducedValueFunction(tracked.core, tracked.bases, PARTITIONS, ACTIONS, growth_threshold=1.0,
+                             track_residuals=False)
