@@ -2,7 +2,11 @@
 learner_node:
   ros__parameters:
     mode: "train"                        # train (eq. 7, epsilon-greedy) | eval (greedy, no learning)
-    rule_base: "full"                    # full | reduced (HOSVD of the full one with reduction_ranks, or a reduced checkpoint)
+    rule_base: "full"                    # full | reduced (HOSVD of the full one with reduction_ranks, or a reduced checkpoint) | reduced_adaptive
+    reduce_after_steps: 0                # reduced_adaptive: full learning for this many steps, then HOSVD to reduction_ranks
+    growth_threshold: 0.25               # reduced_adaptive: grow a mode's rank when its unrepresented update norm exceeds this
+    max_ranks: [0]                       # reduced_adaptive: per-mode rank caps ([0] = the mode sizes)
+    refine_every_episodes: 0             # reduced_adaptive: refine step (new set where the residual is largest) every N episodes (0 = never)
     checkpoint_in: ""                    # resume from this checkpoint ("" = fresh rule base); required in eval mode
     checkpoint_out: "fuzzy_q_checkpoint.npz"  # written every checkpoint_every_episodes and at shutdown (train mode; "" = never)
     checkpoint_every_episodes: 1000      # 0 = only at shutdown

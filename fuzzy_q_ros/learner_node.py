@@ -20,6 +20,18 @@ Remark 2 error bound are published. Counters (steps, episodes, stale, unpaired, 
 reason) and the decision latency (from the message that completes a step to the published Twist, p50/p99 in µs over
 the last ``latency_window`` steps) go to ``/diagnostics`` at 1 Hz.
 
+Rank-adaptive learning in the reduced form (``rule_base: reduced_adaptive``, paper §3.2): the full rule base learns
+for ``reduce_after_steps`` steps (0: none; or ``checkpoint_in`` gives the rule base), then at the next episode end
+it is reduced by HOSVD to ``reduction_ranks`` and learning continues on a
+:class:`~fuzzy_q_ros.reduced_learning.ReducedValueFunction` that grows a mode's rank when its accumulated
+unrepresented update exceeds ``growth_threshold``, up to ``max_ranks`` ([0]: the mode sizes). Every change of the
+ranks is published on ``/fuzzy_q/reduction`` (with ``/fuzzy_q/singular_values``) at the step it happens. Every
+``refine_every_episodes`` episodes (0: never) the refine step inserts a new antecedent set into the state dimension
+with the largest measured residual ‖R_n‖_F, at the midpoint of its interval with the largest residual rows
+(:func:`fuzzy_q_ros.reduced_learning.choose_refinement`, Method 2 via ``refine``): the represented Q̃ is unchanged,
+the rule density rises, the stored size stays near the reduced one. A refined rule base no longer matches the
+state-design parameters, so it cannot be resumed with ``checkpoint_in``.
+
 Bad input (wrong beam count, NaN ranges, malformed scans, a goal with no beam, malformed step statuses) is rejected
 with a logged (throttled) reason and a counter; the node keeps running. A parameter of the wrong type or value, or an
 undeclared one, stops the node at start-up with a message naming it (exit status 2).
@@ -47,7 +59,7 @@ from fuzzy_q_ros.checkpoint import load_learner, save_learner
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.hosvd import ReducedRuleBase, reduce_rule_base
-from fuzzy_q_ros.reduced_learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning import ReducedValueFunction, choose_refinement
 from fuzzy_q_ros.rule_base import RuleBase
 from fuzzy_q_ros.state import StateDesign
 from fuzzy_q_ros.training import EpisodeStats, NavigationAgent, learner_config
@@ -55,12 +67,14 @@ from msg_tools import conversions as cv
 
 NODE_NAME = "learner_node"
 MODES = ("train", "eval")
-RULE_BASES = ("full", "reduced")
+RULE_BASES = ("full", "reduced", "reduced_adaptive")
 DEFAULT_STEPS = 500_000
 DEFAULT_RANKS = [3, 3, 3, 2, 2, 2, 3, 3, 3, 3, 6]
 """Default HOSVD ranks: sectors 0-2 and 6-7 (towards the goal) full, the rear sectors 3-5 rank 2, goal distance 3
 (its set at 0 m never fires: the goal is reached at 0.3 m), memory 3, action 6. Measured on a 500k-step rule base
 (seeds 10^6..10^6+499): 89.6 % greedy success vs 91.0 % full (98.5 %), 20x fewer stored parameters."""
+DEFAULT_GROWTH_THRESHOLD = 0.25
+"""‖R_n‖_F (Q̃ units) that grows a mode in ``reduced_adaptive`` (the value of ``fuzzy_q bench learning``)."""
 DIAGNOSTICS_PERIOD_S = 1.0
 MATCH_POLL_S = 0.01
 ZERO = (0.0, 0.0, 0.0)
@@ -85,6 +99,10 @@ class LearnerNode(Node):
         window = p("rolling_window", 200)
         self.max_steps = p("max_steps", 0)
         self.max_episodes = p("max_episodes", 0)
+        self.reduce_after = p("reduce_after_steps", 0)
+        self.growth_threshold = p("growth_threshold", DEFAULT_GROWTH_THRESHOLD)
+        self.max_ranks = tuple(p("max_ranks", [0]))
+        self.refine_every = p("refine_every_episodes", 0)
         defaults = StateDesign()
         design_values = {
             "sectors": p("sectors", defaults.sectors),
@@ -117,6 +135,7 @@ class LearnerNode(Node):
         self.matched = False
         self.held: tuple[float, float, float] | None = None
         self.episodes_done = 0
+        self.published_ranks: tuple[int, ...] | None = None
         self._cmd_pub = self.create_publisher(Twist, cv.CMD_VEL_TOPIC, cv.COMMAND_QOS)
         self._episode_pub = self.create_publisher(DiagnosticArray, cv.EPISODE_TOPIC, cv.STATE_QOS)
         self._sv_pub = self.create_publisher(Float64MultiArray, cv.SINGULAR_VALUES_TOPIC, cv.STATE_QOS)
@@ -150,7 +169,8 @@ class LearnerNode(Node):
             raise FuzzyQError(f"parameter mode must be one of {MODES}, got {self.mode!r}")
         if self.rule_base_kind not in RULE_BASES:
             raise FuzzyQError(f"parameter rule_base must be one of {RULE_BASES}, got {self.rule_base_kind!r}")
-        for name in ("checkpoint_every_episodes", "reduce_every_episodes", "max_steps", "max_episodes"):
+        for name in ("checkpoint_every_episodes", "reduce_every_episodes", "max_steps", "max_episodes",
+                     "reduce_after_steps", "refine_every_episodes"):
             if self.get_parameter(name).value < 0:
                 raise FuzzyQError(f"parameter {name} must be >= 0 (0: never), got {self.get_parameter(name).value}")
         for name in ("num_rays", "pairing_window", "latency_window", "rolling_window"):
@@ -179,11 +199,33 @@ class LearnerNode(Node):
         if self.mode == "train" and learner.config.step_size_schedule != "constant":
             raise FuzzyQError("parameter step_size_schedule must be 'constant' to learn on the reduced rule base "
                               "(the visits schedule needs full-size visit counts)")
+        if self.rule_base_kind == "reduced_adaptive" and self.mode == "train":
+            if isinstance(learner.value_function, RuleBase) and learner.global_step < self.reduce_after:
+                return learner
+            return self._continue_reduced(learner, self._adaptive(vf))
         if self.mode == "train" and isinstance(vf, ReducedRuleBase):
             vf = ReducedValueFunction.from_reduced(vf, vf.partitions, vf.action_partition)
+        return self._continue_reduced(learner, vf)
+
+    @staticmethod
+    def _continue_reduced(learner: FuzzyQLearner, vf: object) -> FuzzyQLearner:
         reduced = FuzzyQLearner(vf, learner.config, learner.rng)
         reduced.episode, reduced.global_step = learner.episode, learner.global_step
         return reduced
+
+    def _adaptive(self, vf: object) -> ReducedValueFunction:
+        """The rank-adaptive reduced form of a full or reduced rule base (growth parameters); a reduced-learning
+        checkpoint resumes with its own growth settings and residuals."""
+        if isinstance(vf, ReducedValueFunction):
+            return vf
+        if isinstance(vf, RuleBase):
+            vf = self._reduce(vf)
+        max_ranks = None if self.max_ranks == (0,) else self.max_ranks
+        try:
+            return ReducedValueFunction(vf.core, vf.bases, vf.partitions, vf.action_partition,
+                                        growth_threshold=self.growth_threshold, max_ranks=max_ranks)
+        except FuzzyQError as error:
+            raise FuzzyQError(f"parameter growth_threshold / max_ranks: {error}") from None
 
     def _reduce(self, rule_base: RuleBase) -> ReducedRuleBase:
         try:
@@ -277,6 +319,7 @@ class LearnerNode(Node):
         command = agent.step(scan.ranges, angles, goal.bearing, goal.distance, reward=status.reward,
                              terminated=status.terminated, truncated=status.truncated)
         self.counters["transitions"] += 1
+        self.publish_rank_changes(status.stamp_ns)
         if command is None:
             self.finish_episode(status)
             if self.budget_spent():
@@ -321,9 +364,46 @@ class LearnerNode(Node):
         self.get_logger().info(f"budget reached: {self.episodes_done} episodes, "
                                f"{self.counters['transitions']} transitions; idle until stopped")
 
+    def publish_rank_changes(self, stamp_ns: int) -> None:
+        """Publish the reduction when the rank-adaptive rule base's ranks changed since the last publication."""
+        vf = self.learner.value_function
+        if isinstance(vf, ReducedValueFunction) and vf.ranks != self.published_ranks:
+            self.published_ranks = vf.ranks
+            self.counters["rank changes"] += 1
+            self.publish_reduction(stamp_ns)
+
+    def switch_to_reduced(self, stamp_ns: int) -> None:
+        """End of the initial phase (an episode end, traces clear): HOSVD, then rank-adaptive learning."""
+        self.learner = self._continue_reduced(self.learner, self._adaptive(self.learner.value_function))
+        self.agent.learner = self.learner
+        self.get_logger().info(f"reduced at global step {self.learner.global_step}: ranks "
+                               f"{self.learner.value_function.ranks}, rank-adaptive from here")
+        self.publish_rank_changes(stamp_ns)
+
+    def refine(self, stamp_ns: int) -> None:
+        """The refine step: a new antecedent set where the measured residual is largest (module docstring)."""
+        vf = self.learner.value_function
+        try:
+            mode, centre = choose_refinement(vf)
+        except FuzzyQError as error:
+            self.counters["refinements skipped (no residual)"] += 1
+            self.get_logger().info(f"refine step skipped: {error}")
+            return
+        vf.refine(mode, [centre])
+        self.counters["refinements"] += 1
+        self.get_logger().info(f"refined state dimension {mode} at {centre:.4g}: {vf.partitions[mode].size} sets, "
+                               f"{vf.stored_parameters} stored parameters")
+        self.publish_reduction(stamp_ns)
+
     def finish_episode(self, status: cv.StepStatus) -> None:
         self.stats.add(status.outcome)
         self.episodes_done += 1
+        if self.agent.learning and self.rule_base_kind == "reduced_adaptive":
+            if isinstance(self.learner.value_function, RuleBase) and self.learner.global_step >= self.reduce_after:
+                self.switch_to_reduced(status.stamp_ns)
+            elif (isinstance(self.learner.value_function, ReducedValueFunction) and self.refine_every
+                  and self.episodes_done % self.refine_every == 0):
+                self.refine(status.stamp_ns)
         rates = self.stats.rates()
         result = cv.EpisodeResult(status.episode, status.outcome, self.agent.episode_return, self.agent.episode_length,
                                   rates["success_rate"], rates["collision_rate"], rates["timeout_rate"],

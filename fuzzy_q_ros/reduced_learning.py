@@ -499,3 +499,19 @@ class ReducedValueFunction:
         self.growths.append(RankGrowth(self.updates, mode, self.ranks[mode], norm))
         return True
 
+
+def choose_refinement(value_function: ReducedValueFunction) -> tuple[int, float]:
+    """Where the refine step densifies: (state dimension, new centre).
+
+    The state dimension with the largest ‖R_n‖_F (the update its basis could not represent), and in it the midpoint
+    of the interval [c_k, c_{k+1}] whose two sets carry the largest residual rows ‖R_n[k]‖ + ‖R_n[k + 1]‖.
+    FuzzyQError when no state dimension has a residual yet.
+    """
+    norms = value_function.residual_norms[: len(value_function.partitions)]
+    if not max(norms) > 0.0:
+        raise FuzzyQError("no unrepresented update measured in any state dimension: nothing says where to refine")
+    mode = int(np.argmax(norms))
+    profile = value_function.residual_profile(mode)
+    k = int(np.argmax(profile[:-1] + profile[1:]))
+    centres = value_function.partitions[mode].centres
+    return mode, float(0.5 * (centres[k] + centres[k + 1]))

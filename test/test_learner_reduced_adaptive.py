@@ -1,0 +1,62 @@
+"""learner_node with ``rule_base: reduced_adaptive`` over real DDS with sim_node: the full rule base learns for an
+initial phase, is reduced by HOSVD, keeps learning in the reduced form, grows ranks (each change published and
+counted), refines the partition where the residual is largest, and checkpoints the reduced-learning rule base.
+The refine step's choice is checked on its own against the residual profile."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fuzzy_q_ros.checkpoint import load_learner
+from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.fuzzy_q_learning import StepSize
+from fuzzy_q_ros.reduced_learning import ReducedValueFunction, choose_refinement
+from fuzzy_q_ros.ruspini import RuspiniPartition
+from fuzzy_q_ros.state import StateDesign
+
+PARTITIONS = [RuspiniPartition.uniform(0, 1, 3), RuspiniPartition([0.0, 0.2, 0.7, 1.0])]
+ACTIONS = RuspiniPartition.uniform(-np.pi, np.pi / 2, 4)
+
+
+def test_refinement_goes_where_the_residual_is():
+    rng = np.random.default_rng(0)
+    bases = [np.eye(3)[:, :1], np.eye(4)[:, :1], np.linalg.qr(rng.normal(size=(4, 4)))[0]]
+    value_function = ReducedValueFunction(rng.normal(size=(1, 1, 4)), bases, PARTITIONS, ACTIONS)
+    with pytest.raises(FuzzyQError, match="nothing says where"):
+        choose_refinement(value_function)
+    for _ in range(20):
+        value_function.td_update(value_function.firing(np.array([0.0, 0.8])), 1, 1.0, StepSize(0.5, 0.0))
+    norms = value_function.residual_norms
+    assert norms[0] == pytest.approx(0.0, abs=1e-12) and norms[1] > 0
+    assert choose_refinement(value_function) == (1, pytest.approx(0.85))
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_learner_node_trains_rank_adaptive_end_to_end(tmp_path):
+    pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
+    from fuzzy_q_ros.commands.train import run_graph
+
+    checkpoint = tmp_path / "adaptive.npz"
+    parameters = {
+        "sim_node": {"mode": "lockstep", "seed": 5},
+        "learner_node": {"mode": "train", "rule_base": "reduced_adaptive", "seed": 5,
+                         "checkpoint_out": str(checkpoint), "max_episodes": 30, "reduce_after_steps": 150,
+                         "growth_threshold": 0.01, "refine_every_episodes": 4, "reduce_every_episodes": 0},
+    }
+    record, _ = run_graph(tmp_path, parameters)
+    counters = record.counters["learner_node"]
+    assert counters["budget_reached"] == 1
+    assert counters["rank changes"] >= 2, counters
+    assert counters["reductions"] >= counters["rank changes"]
+    assert counters.get("refinements", 0) >= 1, counters
+    learner = load_learner(checkpoint)
+    value_function = learner.value_function
+    assert isinstance(value_function, ReducedValueFunction)
+    assert value_function.growths and value_function.growth_threshold == 0.01
+    assert value_function.stored_parameters < StateDesign().rule_base().stored_parameters
+    sizes = [p.size for p in value_function.partitions]
+    default = [p.size for p in StateDesign().partitions()]
+    assert sum(sizes) - sum(default) == counters["refinements"]
+    assert learner.global_step == counters["transitions"]
