@@ -1,0 +1,274 @@
+"""`fuzzy_q bench learning`: learning curves of full, reduced fixed-rank and reduced rank-adaptive fuzzy Q-learning
+on the navigation task (paper §3.2-3.3), beside SB3 DQN on ``FuzzyQNav-v0``, same step budget, 3 seeds.
+
+Protocol, per seed ``s`` (one process per seed, two at a time):
+
+* **full**: :func:`fuzzy_q_ros.training.train` of the default :class:`~fuzzy_q_ros.state.StateDesign` rule base
+  (3^8·4·5 state rules × 16 headings, 2.1 M consequents) for ``budget`` steps, hyper-parameters of
+  :func:`~fuzzy_q_ros.training.learner_config` (ε 0.3 → 0.05 over the first half of the budget).
+* **reduced**: the first ``initial`` steps are the full learner's (same run, same episodes); its q is then reduced
+  by HOSVD (Method 1) and learning continues *in the reduced form* (:class:`ReducedValueFunction`) for the rest of
+  the budget, on the same episodes the full learner sees in its second phase, with the same ε schedule and
+  exploration generator state. ``reduced_fixed``: ranks :data:`FIXED_RANKS`, residuals not tracked.
+  ``reduced_adaptive``: starts at :data:`ADAPTIVE_START_RANKS`, grows a mode when its accumulated unrepresented
+  update exceeds :data:`GROWTH_THRESHOLD`, up to :data:`ADAPTIVE_MAX_RANKS`. Stored parameters are counted at the
+  end (the initial phase stored the full tensor: this measures learning in the compressed form after compression,
+  not learning compressed from scratch).
+* **dqn**: SB3 DQN, default hyper-parameters, ``MlpPolicy``, on ``FuzzyQNav-v0`` (the raw K = 16 rays, goal
+  bearing and distance) with the same budget; the env's continuous action is wrapped into 16 robot-frame headings
+  at full speed (DQN needs a discrete action space). Torch on one thread.
+
+Success rates: ``success_*`` metrics are the **greedy** success on :data:`EVAL_EPISODES` evaluation worlds of seeds
+``EVAL_SEED + i`` (:func:`fuzzy_q_ros.training.evaluate`), unseen in training (training episode seeds are 63-bit
+draws of each run's seed sequence). The curves are the rolling (200 episodes) behaviour-policy success vs learning
+steps. Per-step cost: wall µs per training step of each learner's training phase, world step included (the world
+is common to all; ``data.step_us`` per learner and seed, medians in the metrics).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import statistics
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+NAME = "learning"
+TARGETS = {
+    "adaptive_minus_full_points": ">= -2",
+    "params_ratio_full_over_adaptive": ">= 10",
+}
+SEEDS = (0, 1, 2)
+FIXED_RANKS = (2,) * 8 + (2, 2, 16)
+"""Reduced fixed-rank learner: rank 2 per sector and for distance and memory, the 16 headings kept."""
+ADAPTIVE_START_RANKS = (1,) * 8 + (2, 2, 16)
+ADAPTIVE_MAX_RANKS = (2,) * 8 + (3, 3, 16)
+GROWTH_THRESHOLD = 0.25
+"""‖R_n‖_F (Q̃ units) above which the rank-adaptive learner grows mode n (``--quick``: :data:`QUICK_THRESHOLD`)."""
+QUICK_THRESHOLD = 0.05
+"""The quick run's 1,000 reduced steps accumulate less residual: a lower threshold so that it grows too."""
+HEADINGS = 16
+FULL = {"budget": 60_000, "initial": 20_000, "eval_episodes": 200, "window": 200, "curve_every": 20,
+        "growth_threshold": GROWTH_THRESHOLD}
+QUICK = {"budget": 1_500, "initial": 500, "eval_episodes": 10, "window": 20, "curve_every": 5,
+         "growth_threshold": QUICK_THRESHOLD}
+EVAL_EPISODES = FULL["eval_episodes"]
+
+
+def _fuzzy_runs(seed: int, settings: dict) -> dict:
+    """The three fuzzy learners of one seed (module docstring); returns curves, costs, ranks and eval results."""
+    from fuzzy_q_ros.fuzzy_q_learning import FuzzyQLearner
+    from fuzzy_q_ros.hosvd import hosvd
+    from fuzzy_q_ros.reduced_learning import ReducedValueFunction
+    from fuzzy_q_ros.training import TrainConfig, evaluate, learner_config, train
+
+    budget, initial = settings["budget"], settings["initial"]
+    fql = learner_config(budget, seed)
+    common = {"window": settings["window"], "curve_every": settings["curve_every"]}
+    first = train(TrainConfig(steps=initial, seed=seed, fql=fql, **common))
+    full = first.learner
+    rule_base = full.value_function
+    snapshot = rule_base.q.copy()
+    generator_state = full.rng.bit_generator.state
+    rest = budget - full.global_step
+    second = TrainConfig(steps=rest, seed=seed + 10_000, **common)
+    runs = {}
+
+    def continued(value_function) -> FuzzyQLearner:
+        learner = FuzzyQLearner(value_function, fql, rng=np.random.default_rng(seed))
+        learner.rng.bit_generator.state = generator_state
+        learner.global_step, learner.episode = first.learner.global_step, first.learner.episode
+        return learner
+
+    for name, ranks, options in (
+        ("reduced_fixed", FIXED_RANKS, {"track_residuals": False}),
+        ("reduced_adaptive", ADAPTIVE_START_RANKS, {"growth_threshold": settings["growth_threshold"],
+                                                    "max_ranks": ADAPTIVE_MAX_RANKS}),
+    ):
+        value_function = ReducedValueFunction.from_reduced(hosvd(snapshot, ranks=ranks), rule_base.partitions,
+                                                           rule_base.action_partition, **options)
+        result = train(second, continued(value_function))
+        runs[name] = (result, value_function)
+    runs["full"] = (train(second, full), rule_base)
+    output = {}
+    for name, (result, value_function) in runs.items():
+        evaluation = evaluate(result.learner, settings["eval_episodes"])
+        output[name] = {
+            "curve": [[p["global_step"], p["success_rate"]] for p in first.curve + result.curve],
+            "step_us": 1e6 * result.seconds / max(result.steps, 1),
+            "params": int(value_function.stored_parameters),
+            "success": evaluation["success_rate"],
+            "collision": evaluation["collision_rate"],
+            "timeout": evaluation["timeout_rate"],
+            "ranks": list(getattr(value_function, "ranks", ())),
+            "growths": [[g.update, g.mode, g.rank] for g in getattr(value_function, "growths", [])],
+            "steps": first.steps + result.steps,
+        }
+    output["initial_step_us"] = 1e6 * first.seconds / max(first.steps, 1)
+    return output
+
+
+def _discrete_env(seed: int):
+    """``FuzzyQNav-v0`` with its (vx, vy) action wrapped into :data:`HEADINGS` robot-frame headings at full speed."""
+    import gymnasium
+
+    from sim_node.env import FuzzyQNavEnv
+    from sim_node.world import WorldConfig
+
+    angles = -math.pi + 2.0 * math.pi * np.arange(HEADINGS) / HEADINGS
+    table = np.stack([np.cos(angles), np.sin(angles)], axis=1).astype(np.float32)
+
+    class Headings(gymnasium.ActionWrapper):
+        def __init__(self, env: gymnasium.Env) -> None:
+            super().__init__(env)
+            self.action_space = gymnasium.spaces.Discrete(HEADINGS)
+
+        def action(self, action: int) -> np.ndarray:
+            return table[int(action)]
+
+    return Headings(FuzzyQNavEnv(WorldConfig(seed=seed)))
+
+
+class _Outcomes:
+    """Rolling success of the training episodes (``info['outcome']`` at each episode end) vs steps."""
+
+    def __init__(self, window: int, every: int) -> None:
+        self.window, self.every, self.outcomes, self.curve = window, every, [], []
+
+    def add(self, outcome: str, step: int) -> None:
+        self.outcomes.append(outcome == "goal")
+        if len(self.outcomes) % self.every == 0:
+            recent = self.outcomes[-self.window:]
+            self.curve.append([step, sum(recent) / len(recent)])
+
+
+def _dqn_run(seed: int, settings: dict) -> dict:
+    """SB3 DQN with default hyper-parameters for the budget; greedy success on the evaluation seeds."""
+    import torch
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from fuzzy_q_ros.training import EVAL_SEED
+
+    torch.set_num_threads(1)
+    outcomes = _Outcomes(settings["window"], settings["curve_every"])
+
+    class Record(BaseCallback):
+        def _on_step(self) -> bool:
+            for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
+                if done:
+                    outcomes.add(info["outcome"], self.num_timesteps)
+            return True
+
+    env = _discrete_env(seed)
+    model = DQN("MlpPolicy", env, seed=seed, device="cpu")
+    began = time.perf_counter()
+    model.learn(total_timesteps=settings["budget"], callback=Record())
+    seconds = time.perf_counter() - began
+    evaluation = _discrete_env(seed)
+    world = evaluation.unwrapped.world
+    results = []
+    for i in range(settings["eval_episodes"]):
+        obs = world.reset(EVAL_SEED + i)
+        vector = np.concatenate([obs.ranges, [obs.goal_bearing, obs.goal_distance]]).astype(np.float32)
+        while True:
+            action, _ = model.predict(vector, deterministic=True)
+            vector, _, terminated, truncated, info = evaluation.step(int(action))
+            if terminated or truncated:
+                results.append(info["outcome"])
+                break
+    env.close()
+    evaluation.close()
+    params = sum(p.numel() for p in model.policy.q_net.parameters())
+    count = len(results)
+    return {"curve": outcomes.curve, "step_us": 1e6 * seconds / settings["budget"], "params": int(params),
+            "success": results.count("goal") / count, "collision": results.count("collision") / count,
+            "timeout": results.count("timeout") / count, "steps": settings["budget"]}
+
+
+def _job(kind: str, seed: int, settings: dict) -> tuple[str, int, dict]:
+    return kind, seed, (_fuzzy_runs if kind == "fuzzy" else _dqn_run)(seed, settings)
+
+
+def run(quick: bool) -> dict:
+    settings = dict(QUICK if quick else FULL)
+    jobs = [(kind, seed) for seed in SEEDS for kind in ("fuzzy", "dqn")]
+    per_seed: dict[str, dict[int, dict]] = {name: {} for name in ("full", "reduced_fixed", "reduced_adaptive", "dqn")}
+    initial_us = []
+    began = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
+        futures = [pool.submit(_job, kind, seed, settings) for kind, seed in jobs]
+        for future in futures:
+            kind, seed, output = future.result()
+            if kind == "dqn":
+                per_seed["dqn"][seed] = output
+            else:
+                initial_us.append(output.pop("initial_step_us"))
+                for name, values in output.items():
+                    per_seed[name][seed] = values
+    seconds = time.perf_counter() - began
+
+    def mean(name: str, key: str) -> float:
+        return float(statistics.fmean(per_seed[name][seed][key] for seed in SEEDS))
+
+    def median(name: str, key: str) -> float:
+        return float(statistics.median(per_seed[name][seed][key] for seed in SEEDS))
+
+    metrics = {
+        "success_full": mean("full", "success"),
+        "success_reduced_fixed": mean("reduced_fixed", "success"),
+        "success_reduced_adaptive": mean("reduced_adaptive", "success"),
+        "success_dqn": mean("dqn", "success"),
+        "params_full": median("full", "params"),
+        "params_reduced_fixed": median("reduced_fixed", "params"),
+        "params_reduced_adaptive": median("reduced_adaptive", "params"),
+        "params_dqn": median("dqn", "params"),
+        "step_us_full": median("full", "step_us"),
+        "step_us_reduced_fixed": median("reduced_fixed", "step_us"),
+        "step_us_reduced_adaptive": median("reduced_adaptive", "step_us"),
+        "step_us_dqn": median("dqn", "step_us"),
+    }
+    metrics["adaptive_minus_full_points"] = 100.0 * (metrics["success_reduced_adaptive"] - metrics["success_full"])
+    metrics["params_ratio_full_over_adaptive"] = metrics["params_full"] / metrics["params_reduced_adaptive"]
+    data = {
+        "settings": settings, "seeds": list(SEEDS), "eval_seed_first": 10**6, "wall_seconds": seconds,
+        "fixed_ranks": list(FIXED_RANKS), "adaptive_start_ranks": list(ADAPTIVE_START_RANKS),
+        "adaptive_max_ranks": list(ADAPTIVE_MAX_RANKS),
+        "initial_step_us": initial_us, "runs": {name: {str(s): v for s, v in runs.items()}
+                                                for name, runs in per_seed.items()},
+    }
+    return {"metrics": metrics, "data": data}
+
+
+def plot(result: dict, out_dir: Path) -> list[Path]:
+    """Rolling success vs steps per learner (mean over seeds, thin lines per seed) with final greedy success."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs, metrics = result["data"]["runs"], result["metrics"]
+    labels = {"full": "full", "reduced_fixed": "reduced, fixed rank", "reduced_adaptive": "reduced, rank-adaptive",
+              "dqn": "SB3 DQN"}
+    figure, axis = plt.subplots(figsize=(8, 4.5))
+    for colour, (name, label) in zip(("C0", "C1", "C2", "C3"), labels.items(), strict=True):
+        for seed, run_data in runs[name].items():
+            curve = np.asarray(run_data["curve"], dtype=float).reshape(-1, 2)
+            axis.plot(curve[:, 0], curve[:, 1], color=colour, alpha=0.8, linewidth=1.0,
+                      label=f"{label}: greedy {metrics[f'success_{name}']:.2f}, "
+                            f"{int(metrics[f'params_{name}']):,} params" if seed == "0" else None)
+    settings = result["data"]["settings"]
+    axis.axvline(settings["initial"], color="k", linestyle=":", label="HOSVD of the full learner")
+    axis.set_xlabel("learning steps")
+    axis.set_ylabel(f"rolling success ({settings['window']} episodes)")
+    axis.set_ylim(0, 1)
+    axis.set_title("Navigation: full vs reduced fuzzy Q-learning vs DQN (3 seeds)")
+    axis.legend(fontsize=8, loc="lower right")
+    figure.tight_layout()
+    path = Path(out_dir) / "learning.png"
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+    return [path]
