@@ -152,10 +152,17 @@ class Graph:
         self.env = {**os.environ, **env}
         self.children: list[Child] = []
 
-    def start(self) -> None:
-        """Start every node; their output goes to ``<log_dir>/<name>.log`` (overwritten)."""
+    def start(self, names: Sequence[str] | None = None) -> None:
+        """Start the nodes named (default: every node) that are not running yet; their output goes to
+        ``<log_dir>/<name>.log`` (overwritten)."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
+        started = {child.spec.name for child in self.children}
+        unknown = set(names or ()) - {spec.name for spec in self.specs}
+        if unknown:
+            raise FuzzyQError(f"no node named {', '.join(sorted(unknown))} in this graph")
         for spec in self.specs:
+            if spec.name in started or (names is not None and spec.name not in names):
+                continue
             log_path = self.log_dir / f"{spec.name}.log"
             log = log_path.open("wb")
             process = subprocess.Popen(

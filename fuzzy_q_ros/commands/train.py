@@ -6,7 +6,10 @@ progress line) and ``/diagnostics`` (the nodes' counters). The step budget is en
 (``max_steps`` / ``max_episodes``): it stops commanding at the first episode end at or after the budget, as the
 in-process :func:`fuzzy_q_ros.training.train` does, writes its checkpoint and reports ``budget_reached``. The graph
 is then idle in lockstep, so the sim's step counter and the learner's transition counter are final and must agree
-exactly (``summary.json`` ``transitions_match``); then every node is stopped with SIGINT.
+exactly (``summary.json`` ``transitions_match``); then every node is stopped with SIGINT. The nodes start one by one
+(:data:`START_ORDER`, each once the previous reports on ``/diagnostics``), so the recording holds the run from its
+first steps; ``/fuzzy_q/episode`` is read TRANSIENT_LOCAL, so reports published before discovery completed arrive
+too (``summary.json`` ``episodes_missed_by_cli`` counts any gap).
 
 ``--out DIR`` receives ``checkpoint.npz``, ``fuzzy_q.rrd``, ``summary.json`` and one log per node.
 """
@@ -40,6 +43,9 @@ STALL_TIMEOUT_S = 60.0
 DEFAULT_STEPS = 150_000
 """The default budget: what the three-process graph trains in under 10 minutes on a 2-core machine (measured
 ~300 steps/s under load, README "Training")."""
+START_ORDER = ("monitor_node", "sim_node", "learner_node")
+"""Each node starts once the one before reports on /diagnostics, so the monitor and this process are subscribed
+before the learner's first command (the learner starts the run)."""
 SETTLE_DIAGNOSTICS = 2
 """Sim /diagnostics messages to wait for after the learner reports its budget (the second one is surely newer)."""
 
@@ -185,11 +191,19 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
         for name, counters in cv.decode_counters(msg).items():
             record.on_counters(name, counters)
 
-    node.create_subscription(DiagnosticArray, cv.EPISODE_TOPIC, on_episode, cv.STATE_SUBSCRIPTION_QOS)
+    node.create_subscription(DiagnosticArray, cv.EPISODE_TOPIC, on_episode, cv.STATE_QOS)
     node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, on_diagnostics, cv.DIAGNOSTICS_QOS)
     graph = Graph(specs, out, {**lease.env(), "PYTHONUNBUFFERED": "1"})
     shown = began
     try:
+        for name in [name for name in START_ORDER if name in parameters][:-1]:
+            graph.start([name])
+            while name not in record.received:
+                executor.spin_once(timeout_sec=0.05)
+                graph.check()
+                if time.monotonic() - began > STALL_TIMEOUT_S:
+                    raise FuzzyQError(f"{name} did not report on /diagnostics within {STALL_TIMEOUT_S:.0f} s; see "
+                                      f"{out / (name + '.log')}")
         graph.start()
         while not record.done():
             executor.spin_once(timeout_sec=0.05)
