@@ -23,8 +23,7 @@ $(BENCH_STAMP): $(STAMP)
 	touch $@
 
 run: $(STAMP)
-	$(BIN)/fuzzy_q --version
-	$(BIN)/fuzzy_q --help
+	$(BIN)/fuzzy_q train --out runs/latest $(RUN_ARGS)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
