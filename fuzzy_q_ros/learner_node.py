@@ -64,6 +64,7 @@ from fuzzy_q_ros.rule_base import RuleBase
 from fuzzy_q_ros.state import StateDesign
 from fuzzy_q_ros.training import EpisodeStats, NavigationAgent, learner_config
 from msg_tools import conversions as cv
+from msg_tools import hot_path
 
 NODE_NAME = "learner_node"
 MODES = ("train", "eval")
@@ -141,9 +142,10 @@ class LearnerNode(Node):
         self._sv_pub = self.create_publisher(Float64MultiArray, cv.SINGULAR_VALUES_TOPIC, cv.STATE_QOS)
         self._reduction_pub = self.create_publisher(DiagnosticArray, cv.REDUCTION_TOPIC, cv.STATE_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
-        self.create_subscription(LaserScan, cv.SCAN_TOPIC, self.on_scan, cv.STATE_QOS)
-        self.create_subscription(LaserScan, cv.GOAL_TOPIC, self.on_goal, cv.STATE_QOS)
-        self.create_subscription(DiagnosticArray, cv.STEP_TOPIC, self.on_step, cv.STATE_QOS)
+        self.hot = hot_path.HotCallbackGroup()
+        self.create_subscription(LaserScan, cv.SCAN_TOPIC, self.on_scan, cv.STATE_QOS, callback_group=self.hot)
+        self.create_subscription(LaserScan, cv.GOAL_TOPIC, self.on_goal, cv.STATE_QOS, callback_group=self.hot)
+        self.create_subscription(DiagnosticArray, cv.STEP_TOPIC, self.on_step, cv.STATE_QOS, callback_group=self.hot)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         self._match_timer = self.create_timer(MATCH_POLL_S, self.flush_held)
         vf = self.learner.value_function
@@ -234,9 +236,14 @@ class LearnerNode(Node):
             raise FuzzyQError(f"parameter reduction_ranks: {error}") from None
 
     def reject(self, topic: str, reason: str, error: FuzzyQError | str) -> None:
-        """Count and log a rejected message; the node keeps running."""
-        self.counters[f"rejected {topic}: {reason}"] += 1
-        self.get_logger().warning(f"rejected a message on {topic} ({reason}): {error}", throttle_duration_sec=1.0)
+        """Count and log a rejected message (the first of each kind always, then throttled); the node keeps running."""
+        key = f"rejected {topic}: {reason}"
+        self.counters[key] += 1
+        text = f"rejected a message on {topic} ({reason}): {error}"
+        if self.counters[key] == 1:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().warning(text, throttle_duration_sec=1.0)
 
     def on_scan(self, msg: LaserScan) -> None:
         began = time.perf_counter()
@@ -461,7 +468,7 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = LearnerNode()
-        rclpy.spin(node)
+        hot_path.spin(node, node.hot)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except FuzzyQError as error:
