@@ -37,6 +37,7 @@ from visualization_msgs.msg import MarkerArray
 
 from fuzzy_q_ros.errors import FuzzyQError
 from msg_tools import conversions as cv
+from msg_tools import hot_path
 from sim_node.layouts import Layout
 from sim_node.world import OBSTACLE_HEIGHT, World, WorldConfig
 
@@ -81,7 +82,8 @@ class SimNode(Node):
         self._arena_pub = self.create_publisher(MarkerArray, cv.ARENA_TOPIC, cv.ARENA_QOS)
         self._clock_pub = self.create_publisher(Clock, cv.CLOCK_TOPIC, cv.CLOCK_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
-        self.create_subscription(Twist, cv.CMD_VEL_TOPIC, self.on_command, cv.COMMAND_QOS)
+        self.hot = hot_path.HotCallbackGroup()
+        self.create_subscription(Twist, cv.CMD_VEL_TOPIC, self.on_command, cv.COMMAND_QOS, callback_group=self.hot)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         self._reset()
         if self.mode == "realtime":
@@ -181,7 +183,10 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
         sys.exit(2)
     try:
-        rclpy.spin(node)
+        if node.mode == "lockstep":
+            hot_path.spin(node, node.hot)
+        else:
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
