@@ -20,7 +20,7 @@ learner_node:
     max_episodes: 0                      # stop commanding after this many episodes (0 = never)
     # state design (fuzzy_q_ros/state.py); must match checkpoint_in
     sectors: 8                           # goal-aligned clearance sectors
-    clearance_centres: [0.0, 0.3, 1.0]   # m
+    clearance_centres: [0.0, 0.4, 1.5]   # m
     distance_centres: [0.0, 0.3, 1.0, 3.0]  # m
     memory: true                         # previous heading relative to the goal bearing as a state dimension
     memory_centres: [-3.141592653589793, -1.5707963267948966, 0.0, 1.5707963267948966, 3.141592653589793]
@@ -29,8 +29,8 @@ learner_node:
     max_speed: 2.5                       # m/s of every action
     # fuzzy Q-learning (FQLConfig)
     discount: 0.95
-    step_size: 0.2
-    step_size_schedule: "constant"       # constant | visits (alpha / (1 + n)^exponent per rule-action)
+    step_size: 0.5
+    step_size_schedule: "visits"         # constant | visits (alpha / (1 + n)^exponent per rule-action); reduced learning needs constant
     step_size_exponent: 0.6
     exploration: "epsilon"               # epsilon | boltzmann
     epsilon_start: 0.3

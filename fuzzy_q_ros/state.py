@@ -6,7 +6,7 @@ State s (N = sectors + 2 with memory, sectors + 1 without), all in the robot fra
   φ + j·2π/S and spans ± π/S; its value is the smallest range among the rays inside it, minus the robot radius
   (metres of free space before contact; a ray with no return counts as ``range_max``). Rotating the sectors with the
   goal removes the goal bearing from the state: the rule base learns one goal-relative policy for every direction.
-  Ruspini centres ``clearance_centres`` (default [0, 0.3, 1.0] m: "touching", "one step away", "free").
+  Ruspini centres ``clearance_centres`` (default [0, 0.4, 1.5] m: "touching", "within two steps", "free").
 * ``s_S``: the **goal distance** (m), centres ``distance_centres`` (default [0, 0.3, 1.0, 3.0]; the first two
   bracket the 0.3 m goal radius, farther goals clamp to 3 m).
 * ``s_{S+1}`` (``memory``): the **previous motion heading relative to the current goal bearing**, wrapped into
@@ -24,8 +24,12 @@ style) 82 % at 200k steps, falling to 68 % at 600k (oscillation timeouts); U = 1
 93 %; adding the memory dimension: 95.8 % (3.6 % collisions, 0.6 % timeouts) at 300k steps. On the pybullet world
 (half the obstacles are boxes, whose corners slip between the 22.5° rays), 500k steps, seed 0: clearance centres
 [0, 0.5, 2.0] gave 88.6 % (11.0 % collisions); [0, 0.3, 1.0] (a finer near range, 0.3 m ≈ one 0.25 m step)
-91.0 % (0.8 % collisions, 8.2 % timeouts), training success (1000-episode window) best 93.1 %, lowest over the
-last 20 % of steps 91.0 %. The rule base has
+91.0 % (0.8 % collisions, 8.2 % timeouts: greedy loops in open space, toward the goal and back), with the per-rule
+visit-decaying step size α = 0.5/(1+n)^0.6 of :func:`fuzzy_q_ros.training.learner_config` 91.2 %; [0, 0.5, 2.0]
+with it 93.6 % (5.8 % collisions) and [0, 0.4, 1.5] with it **96.8 %** (3.2 % collisions, 0 timeouts; training
+success, 1000-episode window, best 94.9 %, lowest over the last 20 % of steps 92.8 %), 95.7 % on the seeds
+2·10^6 + i, 92 % with 8 obstacles (seeds 3·10^6 + i), 79 % on the unseen `cluttered` layout; the straight
+policy 36–39 %. The rule base has
 3^8·4·5 = 131,220 state rules × 16 actions ≈ 2.1 M consequents of which 2^10 = 1024 rules fire per step.
 """
 
@@ -62,7 +66,7 @@ class StateDesign:
 
     sectors: int = 8
     """S, the number of goal-aligned clearance sectors (>= 1)."""
-    clearance_centres: tuple[float, ...] = (0.0, 0.3, 1.0)
+    clearance_centres: tuple[float, ...] = (0.0, 0.4, 1.5)
     """Ruspini centres of each sector clearance (m)."""
     distance_centres: tuple[float, ...] = (0.0, 0.3, 1.0, 3.0)
     """Ruspini centres of the goal distance (m)."""

@@ -130,10 +130,11 @@ class EpisodeStats:
 
 
 def learner_config(steps: int, seed: int = 0, **overrides: Any) -> FQLConfig:
-    """The default hyper-parameters for a run of ``steps`` learning steps: α = 0.2 constant, γ = 0.95,
-    ε from 0.3 to 0.05 linearly over the first half of the run; ``overrides`` replace fields."""
-    values = {"discount": 0.95, "step_size": 0.2, "epsilon_start": 0.3, "epsilon_end": 0.05,
-              "epsilon_decay_steps": max(steps // 2, 1), "seed": seed}
+    """The default hyper-parameters for a run of ``steps`` learning steps: a per-rule step size decaying with the
+    visits, α = 0.5 / (1 + n)^0.6, γ = 0.95, ε from 0.3 to 0.05 linearly over the first half of the run;
+    ``overrides`` replace fields. (Measured against constant α = 0.2 in :mod:`fuzzy_q_ros.state`.)"""
+    values = {"discount": 0.95, "step_size": 0.5, "step_size_schedule": "visits", "step_size_exponent": 0.6,
+              "epsilon_start": 0.3, "epsilon_end": 0.05, "epsilon_decay_steps": max(steps // 2, 1), "seed": seed}
     values.update(overrides)
     return FQLConfig(**values)
 

@@ -5,7 +5,9 @@ Protocol, per seed ``s`` (one process per seed, two at a time):
 
 * **full**: :func:`fuzzy_q_ros.training.train` of the default :class:`~fuzzy_q_ros.state.StateDesign` rule base
   (3^8·4·5 state rules × 16 headings, 2.1 M consequents) for ``budget`` steps, hyper-parameters of
-  :func:`~fuzzy_q_ros.training.learner_config` (ε 0.3 → 0.05 over the first half of the budget).
+  :func:`~fuzzy_q_ros.training.learner_config` (ε 0.3 → 0.05 over the first half of the budget) but with a
+  constant step size α = 0.2 for all three: learning in the reduced form has no per-rule visit counts, and the
+  comparison needs one step-size schedule.
 * **reduced**: the first ``initial`` steps are the full learner's (same run, same episodes); its q is then reduced
   by HOSVD (Method 1) and learning continues *in the reduced form* (:class:`ReducedValueFunction`) for the rest of
   the budget, on the same episodes the full learner sees in its second phase, with the same ε schedule and
@@ -66,7 +68,7 @@ def _fuzzy_runs(seed: int, settings: dict) -> dict:
     from fuzzy_q_ros.training import TrainConfig, evaluate, learner_config, train
 
     budget, initial = settings["budget"], settings["initial"]
-    fql = learner_config(budget, seed)
+    fql = learner_config(budget, seed, step_size=0.2, step_size_schedule="constant")
     common = {"window": settings["window"], "curve_every": settings["curve_every"]}
     first = train(TrainConfig(steps=initial, seed=seed, fql=fql, **common))
     full = first.learner
