@@ -389,10 +389,10 @@ class ReducedValueFunction:
         self._pending_scales = np.empty(self._capacity)
         self._tracked_modes = [mode for mode, (rank, size) in enumerate(zip(ranks, self.shape, strict=True))
                                if rank < size]
-        self._growable = np.array([rank < maximum for rank, maximum in zip(ranks, self.max_ranks, strict=True)])
-        self._bounds = np.zeros(len(ranks))
+        self._growable = [rank < maximum for rank, maximum in zip(ranks, self.max_ranks, strict=True)]
+        self._bounds = [0.0] * len(ranks)
         if self.growth_threshold is not None and self.track_residuals:
-            self._bounds[:] = [math.sqrt(float(np.vdot(r, r))) for r in self._residuals]
+            self._bounds = [math.sqrt(float(np.vdot(r, r))) for r in self._residuals]
 
     def _buffer(self, firing: ReducedFiring, action: int, vectors: list[np.ndarray], scale: float) -> None:
         """Queue one update's share of the residuals; flush and grow when needed (module docstring, Cost)."""
@@ -404,24 +404,31 @@ class ReducedValueFunction:
         self._pending_actions[row] = action
         self._pending_scales[row] = scale
         self._pending = row + 1
-        grow = False
-        if self.growth_threshold is not None:
-            squares = np.add.reduceat(flat * flat, self._starts[:-1])
-            norms = np.sqrt(squares)
-            before = np.ones_like(norms)
-            before[1:] = np.cumprod(norms[:-1])
-            after = np.ones_like(norms)
-            after[:-1] = np.cumprod(norms[:0:-1])[::-1]
-            weights = firing.upper_weights
-            memberships = np.ones_like(norms)
-            memberships[:-1] = 1.0 - 2.0 * weights * (1.0 - weights)
-            outside = np.sqrt(np.maximum(memberships - squares, 0.0) + BOUND_SLACK)
-            self._bounds += abs(scale) * (1.0 + 1e-12) * outside * before * after
-            grow = bool(np.any((self._bounds > self.growth_threshold) & self._growable))
+        grow = self.growth_threshold is not None and self._bound_crossed(flat, firing.upper_weights.tolist(), scale)
         if grow or self._pending == self._capacity:
             self._flush()
             if grow:
                 self._grow_where_needed()
+
+    def _bound_crossed(self, flat: np.ndarray, weights: list[float], scale: float) -> bool:
+        """Add this update's ‖ΔR_n‖_F = |α δ| ‖ρ_n‖ ∏_{k≠n} ‖m_kʳ‖ to each mode's bound; True if a growable mode's
+        bound exceeds the threshold. ``flat`` holds the N + 1 vectors end to end. Python floats: N + 1 values
+        are cheaper as scalars than as a dozen tiny numpy calls."""
+        squares = np.add.reduceat(flat * flat, self._starts[:-1]).tolist()
+        norms = [math.sqrt(square) for square in squares]
+        before, product = [], 1.0
+        for norm in norms:
+            before.append(product)
+            product *= norm
+        factor, after, crossed = abs(scale) * (1.0 + 1e-12), 1.0, False
+        bounds, growable, threshold, last = self._bounds, self._growable, self.growth_threshold, len(norms) - 1
+        for mode in range(last, -1, -1):
+            membership = 1.0 if mode == last else 1.0 - 2.0 * weights[mode] * (1.0 - weights[mode])
+            outside = math.sqrt(max(membership - squares[mode], 0.0) + BOUND_SLACK)
+            bounds[mode] += factor * outside * before[mode] * after
+            crossed = crossed or (growable[mode] and bounds[mode] > threshold)
+            after *= norms[mode]
+        return crossed
 
     def _flush(self) -> None:
         """R_n += Σ_t α δ_t · ρ_n^t ∘ (⊗_{k≠n} m_kʳ,t) for the buffered updates, one product per tracked mode.
@@ -472,7 +479,7 @@ class ReducedValueFunction:
         if grown:
             self._reset_buffer()
         else:
-            self._bounds[:] = [math.sqrt(float(np.vdot(r, r))) for r in self._residuals]
+            self._bounds = [math.sqrt(float(np.vdot(r, r))) for r in self._residuals]
 
     def _grow(self, mode: int, norm: float) -> bool:
         """Add the dominant direction of R_mode to U_mode, absorb R_mode along it into the core (True if grown)."""
