@@ -24,7 +24,8 @@ Rank-adaptive learning in the reduced form (``rule_base: reduced_adaptive``, pap
 for ``reduce_after_steps`` steps (0: none; or ``checkpoint_in`` gives the rule base), then at the next episode end
 it is reduced by HOSVD to ``reduction_ranks`` and learning continues on a
 :class:`~fuzzy_q_ros.reduced_learning.ReducedValueFunction` that grows a mode's rank when its accumulated
-unrepresented update exceeds ``growth_threshold``, up to ``max_ranks`` ([0]: the mode sizes). Every change of the
+unrepresented update exceeds ``growth_threshold``, up to ``max_ranks`` ([0]: the mode sizes) and within
+``max_parameters`` stored parameters (0: no budget). Every change of the
 ranks is published on ``/fuzzy_q/reduction`` (with ``/fuzzy_q/singular_values``) at the step it happens. Every
 ``refine_every_episodes`` episodes (0: never) the refine step inserts a new antecedent set into the state dimension
 with the largest measured residual ‖R_n‖_F, at the midpoint of its interval with the largest residual rows
@@ -103,6 +104,7 @@ class LearnerNode(Node):
         self.reduce_after = p("reduce_after_steps", 0)
         self.growth_threshold = p("growth_threshold", DEFAULT_GROWTH_THRESHOLD)
         self.max_ranks = tuple(p("max_ranks", [0]))
+        self.max_parameters = p("max_parameters", 0)
         self.refine_every = p("refine_every_episodes", 0)
         defaults = StateDesign()
         design_values = {
@@ -172,7 +174,7 @@ class LearnerNode(Node):
         if self.rule_base_kind not in RULE_BASES:
             raise FuzzyQError(f"parameter rule_base must be one of {RULE_BASES}, got {self.rule_base_kind!r}")
         for name in ("checkpoint_every_episodes", "reduce_every_episodes", "max_steps", "max_episodes",
-                     "reduce_after_steps", "refine_every_episodes"):
+                     "reduce_after_steps", "refine_every_episodes", "max_parameters"):
             if self.get_parameter(name).value < 0:
                 raise FuzzyQError(f"parameter {name} must be >= 0 (0: never), got {self.get_parameter(name).value}")
         for name in ("num_rays", "pairing_window", "latency_window", "rolling_window"):
@@ -225,9 +227,10 @@ class LearnerNode(Node):
         max_ranks = None if self.max_ranks == (0,) else self.max_ranks
         try:
             return ReducedValueFunction(vf.core, vf.bases, vf.partitions, vf.action_partition,
-                                        growth_threshold=self.growth_threshold, max_ranks=max_ranks)
+                                        growth_threshold=self.growth_threshold, max_ranks=max_ranks,
+                                        max_parameters=self.max_parameters or None)
         except FuzzyQError as error:
-            raise FuzzyQError(f"parameter growth_threshold / max_ranks: {error}") from None
+            raise FuzzyQError(f"parameter growth_threshold / max_ranks / max_parameters: {error}") from None
 
     def _reduce(self, rule_base: RuleBase) -> ReducedRuleBase:
         try:

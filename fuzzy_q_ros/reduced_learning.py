@@ -105,6 +105,9 @@ class ReducedValueFunction:
         fixed ranks (the residuals are still tracked and reported).
     max_ranks : sequence of int, optional
         Per mode (N + 1 values) the largest rank growth may reach; default the mode sizes.
+    max_parameters : int, optional
+        Stored-size budget: a growth that would take :attr:`stored_parameters` above it is refused, so the budget
+        goes to the modes whose residual crosses the threshold first. Default: no budget.
     track_residuals : bool
         Accumulate the unrepresented updates R_n (default). ``False`` only with fixed ranks: the updates of the
         core are the same, the R_n are not kept (cheaper per step; residual norms and profiles are unavailable).
@@ -121,6 +124,7 @@ class ReducedValueFunction:
         *,
         growth_threshold: float | None = None,
         max_ranks: Sequence[int] | None = None,
+        max_parameters: int | None = None,
         track_residuals: bool = True,
     ) -> None:
         self.antecedents = Antecedents(partitions)
@@ -149,6 +153,11 @@ class ReducedValueFunction:
         ):
             raise FuzzyQError(f"max_ranks {self.max_ranks} must lie between the ranks {self.ranks} and the mode sizes "
                               f"{self.shape}")
+        if max_parameters is not None and (isinstance(max_parameters, bool) or not isinstance(
+                max_parameters, int | np.integer) or max_parameters < self.stored_parameters):
+            raise FuzzyQError(f"max_parameters must be an integer >= the stored parameters {self.stored_parameters} "
+                              f"or None, got {max_parameters!r}")
+        self.max_parameters = None if max_parameters is None else int(max_parameters)
         self._residuals = [np.zeros((size, self.core.size // rank)) if track_residuals else np.zeros((size, 0))
                            for size, rank in zip(self.shape, self.ranks, strict=True)]
         self.version = 0
@@ -161,10 +170,11 @@ class ReducedValueFunction:
     @classmethod
     def from_reduced(cls, reduced: ReducedRuleBase, partitions: Sequence[RuspiniPartition],
                      action_partition: RuspiniPartition, *, growth_threshold: float | None = None,
-                     max_ranks: Sequence[int] | None = None, track_residuals: bool = True) -> ReducedValueFunction:
+                     max_ranks: Sequence[int] | None = None, max_parameters: int | None = None,
+                     track_residuals: bool = True) -> ReducedValueFunction:
         """From the result of :func:`fuzzy_q_ros.hosvd.hosvd` on a rule base's q (state modes, then action)."""
         return cls(reduced.core, reduced.bases, partitions, action_partition, growth_threshold=growth_threshold,
-                   max_ranks=max_ranks, track_residuals=track_residuals)
+                   max_ranks=max_ranks, max_parameters=max_parameters, track_residuals=track_residuals)
 
     @property
     def partitions(self) -> tuple[RuspiniPartition, ...]:
@@ -330,7 +340,7 @@ class ReducedValueFunction:
         return {
             "state_sizes": list(self.antecedents.shape), "n_actions": self.n_actions, "ranks": list(self.ranks),
             "growth_threshold": self.growth_threshold, "max_ranks": list(self.max_ranks), "updates": self.updates,
-            "track_residuals": self.track_residuals,
+            "track_residuals": self.track_residuals, "max_parameters": self.max_parameters,
             "growths": [[g.update, g.mode, g.rank, g.residual_norm] for g in self.growths],
         }
 
@@ -339,7 +349,8 @@ class ReducedValueFunction:
                         path: Path) -> ReducedValueFunction:
         """Rebuild from :meth:`checkpoint_arrays` / :meth:`checkpoint_meta`; FuzzyQError naming ``path`` otherwise.
 
-        Checkpoints written before ``track_residuals`` existed always tracked them (meta without the key).
+        Checkpoints written before ``track_residuals`` and ``max_parameters`` existed always tracked the residuals
+        and had no budget (meta without those keys).
         """
         try:
             n_states = len(meta["state_sizes"])
@@ -348,7 +359,7 @@ class ReducedValueFunction:
             tracked = meta.get("track_residuals", True)
             value_function = cls(arrays["core"], bases, partitions, RuspiniPartition(arrays["action_centres"]),
                                  growth_threshold=meta["growth_threshold"], max_ranks=meta["max_ranks"],
-                                 track_residuals=tracked)
+                                 max_parameters=meta.get("max_parameters"), track_residuals=tracked)
             residuals = ([np.asarray(arrays[f"residual_{k}"], dtype=float) for k in range(n_states + 1)] if tracked
                          else value_function._residuals)
         except KeyError as error:
@@ -389,7 +400,7 @@ class ReducedValueFunction:
         self._pending_scales = np.empty(self._capacity)
         self._tracked_modes = [mode for mode, (rank, size) in enumerate(zip(ranks, self.shape, strict=True))
                                if rank < size]
-        self._growable = [rank < maximum for rank, maximum in zip(ranks, self.max_ranks, strict=True)]
+        self._growable = [self._can_grow(mode) for mode in range(len(ranks))]
         self._bounds = [0.0] * len(ranks)
         if self.growth_threshold is not None and self.track_residuals:
             self._bounds = [math.sqrt(float(np.vdot(r, r))) for r in self._residuals]
@@ -474,12 +485,20 @@ class ReducedValueFunction:
         grown = False
         for mode in range(len(self.bases)):
             norm = math.sqrt(float(np.vdot(self._residuals[mode], self._residuals[mode])))
-            if norm > self.growth_threshold and self.ranks[mode] < self.max_ranks[mode]:
+            if norm > self.growth_threshold and self._can_grow(mode):
                 grown = self._grow(mode, norm) or grown
         if grown:
             self._reset_buffer()
         else:
             self._bounds = [math.sqrt(float(np.vdot(r, r))) for r in self._residuals]
+
+    def _can_grow(self, mode: int) -> bool:
+        """Below its rank cap, and one more column (I_n entries, a core slice) fits the stored-size budget."""
+        rank = self.ranks[mode]
+        if rank >= self.max_ranks[mode]:
+            return False
+        grown = self.stored_parameters + self.core.size // rank + self.shape[mode]
+        return self.max_parameters is None or grown <= self.max_parameters
 
     def _grow(self, mode: int, norm: float) -> bool:
         """Add the dominant direction of R_mode to U_mode, absorb R_mode along it into the core (True if grown)."""

@@ -38,11 +38,11 @@ def test_quick_run_reports_every_metric_finite(quick_result, tmp_path):
 
 @pytest.mark.slow
 def test_rank_adaptive_learner_grows_ranks_in_the_navigation_world(quick_result):
-    start = learning.ADAPTIVE_START_RANKS
+    start, budget = learning.FIXED_RANKS, learning.BUDGET_FRACTION * quick_result["metrics"]["params_full"]
     for seed, values in quick_result["data"]["runs"]["reduced_adaptive"].items():
         assert values["growths"], f"seed {seed}: no rank growth"
         assert any(rank > first for rank, first in zip(values["ranks"], start, strict=True)), seed
-        assert all(first <= rank <= top for rank, first, top in zip(values["ranks"], start,
-                                                                   learning.ADAPTIVE_MAX_RANKS, strict=True))
+        assert all(rank >= first for rank, first in zip(values["ranks"], start, strict=True)), seed
+        assert values["params"] <= budget
     for values in quick_result["data"]["runs"]["reduced_fixed"].values():
         assert tuple(values["ranks"]) == learning.FIXED_RANKS

@@ -179,3 +179,17 @@ def test_untracked_residuals_learn_the_same_core():
     with pytest.raises(FuzzyQError, match="track_residuals"):
         ReducedValueFunction(tracked.core, tracked.bases, PARTITIONS, ACTIONS, growth_threshold=1.0,
                              track_residuals=False)
+
+
+def test_growth_stays_within_the_stored_parameter_budget():
+    grown = partial_value_function(threshold=1e-3)
+    room = grown.stored_parameters + grown.core.size // 2 + 3
+    for budget, expected in ((room - 1, (2, 4, 3, 4)), (room, (3, 4, 3, 4))):
+        value_function = ReducedValueFunction(grown.core, grown.bases, PARTITIONS, ACTIONS, growth_threshold=1e-3,
+                                              max_parameters=budget)
+        value_function.td_update(value_function.firing(np.array([0.8, 0.3, 0.6])), 2, 1.5, StepSize(0.2, 0.0))
+        assert value_function.ranks == expected
+        assert value_function.stored_parameters <= budget
+    assert value_function.residual_norms[0] == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(FuzzyQError, match="max_parameters"):
+        ReducedValueFunction(grown.core, grown.bases, PARTITIONS, ACTIONS, max_parameters=10)

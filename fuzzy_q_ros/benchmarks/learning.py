@@ -12,8 +12,9 @@ Protocol, per seed ``s`` (one process per seed, two at a time):
   by HOSVD (Method 1) and learning continues *in the reduced form* (:class:`ReducedValueFunction`) for the rest of
   the budget, on the same episodes the full learner sees in its second phase, with the same ε schedule and
   exploration generator state. ``reduced_fixed``: ranks :data:`FIXED_RANKS`, residuals not tracked.
-  ``reduced_adaptive``: starts at :data:`ADAPTIVE_START_RANKS`, grows a mode when its accumulated unrepresented
-  update exceeds :data:`GROWTH_THRESHOLD`, up to :data:`ADAPTIVE_MAX_RANKS`. Stored parameters are counted at the
+  ``reduced_adaptive``: starts at the same ranks, grows a mode when its accumulated unrepresented update exceeds
+  :data:`GROWTH_THRESHOLD`, within a stored-size budget of a tenth of the full rule base
+  (:data:`BUDGET_FRACTION`; the modes whose residual crosses first get it). Stored parameters are counted at the
   end (the initial phase stored the full tensor: this measures learning in the compressed form after compression,
   not learning compressed from scratch).
 * **dqn**: SB3 DQN, default hyper-parameters, ``MlpPolicy``, on ``FuzzyQNav-v0`` (the raw K = 16 rays, goal
@@ -45,15 +46,16 @@ TARGETS = {
 }
 SEEDS = (0, 1, 2)
 FIXED_RANKS = (2,) * 8 + (2, 2, 16)
-"""Reduced fixed-rank learner: rank 2 per sector and for distance and memory, the 16 headings kept."""
-ADAPTIVE_START_RANKS = (1,) * 8 + (2, 2, 16)
-ADAPTIVE_MAX_RANKS = (2,) * 8 + (3, 3, 16)
+"""Reduced fixed-rank learner, and the rank-adaptive one's start: rank 2 per sector and for distance and memory, the
+16 headings kept (16,706 stored parameters, 126x fewer than the full rule base)."""
+BUDGET_FRACTION = 0.1
+"""The rank-adaptive learner's stored-size budget as a fraction of the full rule base's."""
 GROWTH_THRESHOLD = 0.25
 """‖R_n‖_F (Q̃ units) above which the rank-adaptive learner grows mode n (``--quick``: :data:`QUICK_THRESHOLD`)."""
 QUICK_THRESHOLD = 0.05
 """The quick run's 1,000 reduced steps accumulate less residual: a lower threshold so that it grows too."""
 HEADINGS = 16
-FULL = {"budget": 60_000, "initial": 20_000, "eval_episodes": 200, "window": 200, "curve_every": 20,
+FULL = {"budget": 60_000, "initial": 30_000, "eval_episodes": 200, "window": 200, "curve_every": 20,
         "growth_threshold": GROWTH_THRESHOLD}
 QUICK = {"budget": 1_500, "initial": 500, "eval_episodes": 10, "window": 20, "curve_every": 5,
          "growth_threshold": QUICK_THRESHOLD}
@@ -87,8 +89,8 @@ def _fuzzy_runs(seed: int, settings: dict) -> dict:
 
     for name, ranks, options in (
         ("reduced_fixed", FIXED_RANKS, {"track_residuals": False}),
-        ("reduced_adaptive", ADAPTIVE_START_RANKS, {"growth_threshold": settings["growth_threshold"],
-                                                    "max_ranks": ADAPTIVE_MAX_RANKS}),
+        ("reduced_adaptive", FIXED_RANKS, {"growth_threshold": settings["growth_threshold"],
+                                           "max_parameters": int(BUDGET_FRACTION * snapshot.size)}),
     ):
         value_function = ReducedValueFunction.from_reduced(hosvd(snapshot, ranks=ranks), rule_base.partitions,
                                                            rule_base.action_partition, **options)
@@ -237,8 +239,7 @@ def run(quick: bool) -> dict:
     metrics["params_ratio_full_over_adaptive"] = metrics["params_full"] / metrics["params_reduced_adaptive"]
     data = {
         "settings": settings, "seeds": list(SEEDS), "eval_seed_first": 10**6, "wall_seconds": seconds,
-        "fixed_ranks": list(FIXED_RANKS), "adaptive_start_ranks": list(ADAPTIVE_START_RANKS),
-        "adaptive_max_ranks": list(ADAPTIVE_MAX_RANKS),
+        "fixed_ranks": list(FIXED_RANKS), "budget_fraction": BUDGET_FRACTION,
         "initial_step_us": initial_us, "runs": {name: {str(s): v for s, v in runs.items()}
                                                 for name, runs in per_seed.items()},
     }
