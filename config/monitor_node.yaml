@@ -5,5 +5,5 @@ monitor_node:
     serve_web_viewer: false         # also host a gRPC server and a web viewer, both on 127.0.0.1
     web_viewer_port: 9090           # http://127.0.0.1:9090 when serve_web_viewer is true
     grpc_port: 9876                 # the viewer's data connection (rerun+http://127.0.0.1:9876/proxy)
-    arena_every_n_steps: 10         # draw robot, trail and rays every N poses (the trail keeps every pose)
+    arena_every_n_steps: 2          # draw robot, trail and rays every N poses (the trail keeps every pose)
     robot_radius: 0.2               # m, drawn size of the robot

@@ -3,6 +3,7 @@
 sim_node:
   ros__parameters:
     mode: lockstep                 # lockstep: one step per /cmd_vel; realtime: a timer every control_period
+    pose_every_n_steps: 5          # /fuzzy_q/pose and /fuzzy_q/scan_sampled (monitor) every N steps and at episode ends
     arena_size: 8.0                # m, inner side of the square walled arena
     layout: random                 # random | cluttered | corridor | empty
     obstacle_count: 6              # obstacles of the random layout (redrawn every episode)

@@ -1,11 +1,13 @@
 """monitor_node: streams a training run to rerun (``.rrd`` file and/or live viewer); the only place that logs.
 
 Subscribes to the learner's results (``/fuzzy_q/episode``, ``/fuzzy_q/singular_values``, ``/fuzzy_q/reduction``)
-and the world state (``/fuzzy_q/pose``, ``/scan``, ``/goal``, ``/fuzzy_q/arena``) and hands plain data to
-:class:`fuzzy_q_ros.recording.Recording`. It never slows the learner: its subscriptions are KEEP_LAST (a reliable
-writer drops the oldest sample instead of waiting for a slow reader), the arena view is drawn only every
-``arena_every_n_steps`` poses, and rerun batches and writes on its own thread. A malformed message is counted per
-reason, logged (throttled) and skipped; the counters go to ``/diagnostics`` at 1 Hz.
+and the world state (``/fuzzy_q/pose`` and ``/fuzzy_q/scan_sampled``, which the sim publishes only every
+``pose_every_n_steps`` steps and at episode ends, ``/goal``, ``/fuzzy_q/arena``) and hands plain data to
+:class:`fuzzy_q_ros.recording.Recording`. It never slows the learner: it does not read the full-rate ``/scan``, its
+subscriptions are KEEP_LAST (a reliable writer drops the oldest sample instead of waiting for a slow reader), the
+full-rate ``/goal`` and the sampled state are taken on :mod:`msg_tools.hot_path`'s lean path, the arena view is
+drawn only every ``arena_every_n_steps`` poses, and rerun batches and writes on its own thread. A malformed message
+is counted per reason, logged (throttled) and skipped; the counters go to ``/diagnostics`` at 1 Hz.
 """
 
 from __future__ import annotations
@@ -25,6 +27,17 @@ from visualization_msgs.msg import MarkerArray
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.recording import Recording
 from msg_tools import conversions as cv
+from msg_tools import hot_path
+
+RECENT = 64
+"""Scans and goals kept by stamp for the poses still to come (messages of one step arrive on separate topics)."""
+
+
+def remember(recent: dict, stamp_ns: int, item: object) -> None:
+    """Keep ``item`` under its stamp, forgetting the oldest beyond :data:`RECENT` entries."""
+    recent[stamp_ns] = item
+    if len(recent) > RECENT:
+        del recent[next(iter(recent))]
 
 
 class MonitorNode(Node):
@@ -36,7 +49,7 @@ class MonitorNode(Node):
         serve = self.declare_parameter("serve_web_viewer", False).value
         web_port = self.declare_parameter("web_viewer_port", 9090).value
         grpc_port = self.declare_parameter("grpc_port", 9876).value
-        self.every_n = self.declare_parameter("arena_every_n_steps", 10).value
+        self.every_n = self.declare_parameter("arena_every_n_steps", 2).value
         robot_radius = self.declare_parameter("robot_radius", 0.2).value
         if self.every_n < 1:
             raise FuzzyQError(f"arena_every_n_steps must be >= 1, got {self.every_n}")
@@ -47,20 +60,21 @@ class MonitorNode(Node):
         self.logged: Counter[str] = Counter()
         self.episode: int | None = None
         self.poses = 0
-        self.last_scan: LaserScan | None = None
-        self.last_goal: cv.Goal | None = None
+        self.scans: dict[int, LaserScan] = {}
+        self.goals: dict[int, cv.Goal] = {}
         self.pending: cv.Pose2D | None = None
+        self.hot = hot_path.HotCallbackGroup()
         subscriptions = (
-            (DiagnosticArray, cv.EPISODE_TOPIC, self.on_episode, cv.STATE_QOS),
-            (Float64MultiArray, cv.SINGULAR_VALUES_TOPIC, self.on_singular_values, cv.STATE_QOS),
-            (DiagnosticArray, cv.REDUCTION_TOPIC, self.on_reduction, cv.STATE_QOS),
-            (MarkerArray, cv.ARENA_TOPIC, self.on_arena, cv.ARENA_QOS),
-            (PoseStamped, cv.POSE_TOPIC, self.on_pose, cv.STATE_SUBSCRIPTION_QOS),
-            (LaserScan, cv.SCAN_TOPIC, self.on_scan, cv.STATE_SUBSCRIPTION_QOS),
-            (LaserScan, cv.GOAL_TOPIC, self.on_goal, cv.STATE_SUBSCRIPTION_QOS),
+            (DiagnosticArray, cv.EPISODE_TOPIC, self.on_episode, cv.STATE_QOS, None),
+            (Float64MultiArray, cv.SINGULAR_VALUES_TOPIC, self.on_singular_values, cv.STATE_QOS, None),
+            (DiagnosticArray, cv.REDUCTION_TOPIC, self.on_reduction, cv.STATE_QOS, None),
+            (MarkerArray, cv.ARENA_TOPIC, self.on_arena, cv.ARENA_QOS, None),
+            (LaserScan, cv.GOAL_TOPIC, self.on_goal, cv.STATE_SUBSCRIPTION_QOS, self.hot),
+            (PoseStamped, cv.POSE_TOPIC, self.on_pose, cv.STATE_SUBSCRIPTION_QOS, self.hot),
+            (LaserScan, cv.SCAN_SAMPLED_TOPIC, self.on_scan, cv.STATE_SUBSCRIPTION_QOS, self.hot),
         )
-        for msg_type, topic, callback, qos in subscriptions:
-            self.create_subscription(msg_type, topic, callback, qos)
+        for msg_type, topic, callback, qos, group in subscriptions:
+            self.create_subscription(msg_type, topic, callback, qos, callback_group=group)
         self.diagnostics = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
         self.create_timer(1.0, self.publish_diagnostics)
         target = recording_path or "no file"
@@ -146,23 +160,26 @@ class MonitorNode(Node):
             return
         if self.pending is not None:
             self.log_robot(self.pending, None)
-        scan = self.last_scan
-        if scan is not None and cv.stamp_to_ns(scan.header.stamp) == pose.stamp_ns:
+        scan = self.scans.get(pose.stamp_ns)
+        if scan is not None:
             self.log_robot(pose, scan)
         else:
             self.pending = pose
 
     def on_scan(self, msg: LaserScan) -> None:
-        self.last_scan = msg
-        if self.pending is not None and cv.stamp_to_ns(msg.header.stamp) >= self.pending.stamp_ns:
+        stamp = cv.stamp_to_ns(msg.header.stamp)
+        remember(self.scans, stamp, msg)
+        if self.pending is not None and stamp >= self.pending.stamp_ns:
             pose, self.pending = self.pending, None
-            self.log_robot(pose, msg if cv.stamp_to_ns(msg.header.stamp) == pose.stamp_ns else None)
+            self.log_robot(pose, msg if stamp == pose.stamp_ns else None)
 
     def on_goal(self, msg: LaserScan) -> None:
         try:
-            self.last_goal = cv.decode_goal(msg)
+            goal = cv.decode_goal(msg)
         except FuzzyQError as error:
             self.reject(cv.GOAL_TOPIC, error)
+            return
+        remember(self.goals, goal.stamp_ns, goal)
 
     def log_robot(self, pose: cv.Pose2D, scan_msg: LaserScan | None) -> None:
         """Draw the robot at ``pose`` with the rays of the scan of the same stamp (if one is at hand and valid)."""
@@ -172,11 +189,11 @@ class MonitorNode(Node):
             try:
                 scan = cv.decode_scan(scan_msg)
             except FuzzyQError as error:
-                self.reject(cv.SCAN_TOPIC, error)
+                self.reject(cv.SCAN_SAMPLED_TOPIC, error)
             else:
                 rays = {"angles": scan.angles, "ranges": scan.ranges, "valid": scan.valid}
-        goal = self.last_goal
-        bearing = goal.bearing if goal is not None and goal.stamp_ns == pose.stamp_ns else None
+        goal = self.goals.get(pose.stamp_ns)
+        bearing = goal.bearing if goal is not None else None
         self.recording.log_robot(pose.stamp_ns, x=pose.x, y=pose.y, yaw=pose.yaw, goal_bearing=bearing, **rays)
         self.logged["robot_frames"] += 1
 
@@ -198,7 +215,7 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = MonitorNode()
-        rclpy.spin(node)
+        hot_path.spin(node, node.hot)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except FuzzyQError as error:

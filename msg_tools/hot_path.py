@@ -3,10 +3,11 @@
 rclpy's :class:`~rclpy.executors.SingleThreadedExecutor` rebuilds a wait set of every entity of the node (each
 subscription, timer, parameter service and QoS event handler) for every callback it runs, wraps each callback in a
 task and wakes itself once more per callback through its guard condition: most of the CPU of a node that handles
-three small messages per step. :func:`spin` instead waits on the hot subscriptions alone, on one wait set made once,
-and takes and dispatches every ready message of all of them in one wake-up. Everything else (timers, the parameter
-services that keep ``ros2 param`` working, any other subscription) is serviced by a ``SingleThreadedExecutor`` with
-``spin_once(timeout_sec=0)`` at least every ``housekeeping_period`` seconds, so a timer fires at most that much late.
+three small messages per step (about 0.3 ms for a wait set of ~30 entities). :func:`spin` instead waits on one wait
+set made once and refilled with handles, and takes and dispatches every ready message of the hot subscriptions in one
+wake-up. The same wait set also holds the node's other subscriptions, timers, services and clients; only when one of
+them is ready (a timer due, a ``ros2 param`` request, a rare message), and otherwise every ``housekeeping_period``
+seconds (QoS event handlers, guard conditions), a ``SingleThreadedExecutor`` runs every ready callback of the node.
 
 A node marks its hot subscriptions by creating them in a :class:`HotCallbackGroup`. Under any ordinary executor the
 group behaves like a reentrant one and the node works as usual (in-process tests spin nodes that way); :func:`spin`
@@ -18,12 +19,12 @@ from __future__ import annotations
 import time
 
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor, TimeoutException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerGuardCondition
 
-HOUSEKEEPING_PERIOD_S = 0.005
+HOUSEKEEPING_PERIOD_S = 0.1
 
 
 class HotCallbackGroup(ReentrantCallbackGroup):
@@ -45,44 +46,76 @@ def hot_subscriptions(node: Node, group: HotCallbackGroup) -> list:
     return [sub for sub in node.subscriptions if sub.callback_group is group]
 
 
+def run_ready(executor: SingleThreadedExecutor) -> None:
+    """Run every callback of the executor's nodes that is ready now."""
+    while True:
+        try:
+            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0)
+        except (TimeoutException, ShutdownException):
+            return
+        handler()
+        if handler.exception() is not None:
+            raise handler.exception()
+
+
 def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSEKEEPING_PERIOD_S) -> None:
     """Spin ``node`` until its context shuts down (then raise :class:`ExternalShutdownException`); the
-    subscriptions of ``group`` on the lean path, everything else by a housekeeping executor (module docstring)."""
+    subscriptions of ``group`` on the lean path, everything else by an executor when ready (module docstring)."""
     context = node.context
-    subscriptions = hot_subscriptions(node, group)
+    hot = hot_subscriptions(node, group)
     group.claimed = True
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     sigint = SignalHandlerGuardCondition(context=context)
-    wait_set = _rclpy.WaitSet(len(subscriptions), 1, 0, 0, 0, 0, context.handle)
-    entries = [(sub.handle, sub.handle.pointer, sub.msg_type, sub.raw, sub.callback) for sub in subscriptions]
+    entries = [(sub.handle, sub.handle.pointer, sub.msg_type, sub.raw, sub.callback) for sub in hot]
     period_ns = round(housekeeping_period * 1e9)
     clock_ns = time.monotonic_ns
+    wait_set = None
+    shape = None
     try:
         next_housekeeping = clock_ns()
         while True:
-            now = clock_ns()
-            if now >= next_housekeeping:
-                executor.spin_once(timeout_sec=0)
-                next_housekeeping = clock_ns() + period_ns
             if not context.ok():
                 raise ExternalShutdownException()
+            if clock_ns() >= next_housekeeping:
+                run_ready(executor)
+                next_housekeeping = clock_ns() + period_ns
+                others = [sub.handle for sub in node.subscriptions if sub.callback_group is not group]
+                timers = [timer.handle for timer in node.timers]
+                services = [service.handle for service in node.services]
+                clients = [client.handle for client in node.clients]
+                if shape != (len(others), len(timers), len(clients), len(services)):
+                    shape = (len(others), len(timers), len(clients), len(services))
+                    if wait_set is not None:
+                        wait_set.destroy_when_not_in_use()
+                    wait_set = _rclpy.WaitSet(len(hot) + len(others), 1, *shape[1:], 0, context.handle)
             wait_set.clear_entities()
             for handle, *_ in entries:
                 wait_set.add_subscription(handle)
+            for handle in others:
+                wait_set.add_subscription(handle)
+            for handle in timers:
+                wait_set.add_timer(handle)
+            for handle in clients:
+                wait_set.add_client(handle)
+            for handle in services:
+                wait_set.add_service(handle)
             wait_set.add_guard_condition(sigint.handle)
             wait_set.wait(max(0, next_housekeeping - clock_ns()))
             ready = wait_set.get_ready_entities("subscription")
-            if not ready:
-                continue
             for handle, pointer, msg_type, raw, callback in entries:
                 if pointer in ready:
                     taken = handle.take_message(msg_type, raw)
                     while taken is not None:
                         callback(taken[0])
                         taken = handle.take_message(msg_type, raw)
+            if (len(ready) > sum(pointer in ready for _, pointer, *_ in entries)
+                    or wait_set.get_ready_entities("timer") or wait_set.get_ready_entities("service")
+                    or wait_set.get_ready_entities("client")):
+                next_housekeeping = 0
     finally:
         group.claimed = False
         sigint.destroy()
         executor.shutdown()
-        wait_set.destroy_when_not_in_use()
+        if wait_set is not None:
+            wait_set.destroy_when_not_in_use()

@@ -44,6 +44,7 @@ from sim_node.world import OBSTACLE_HEIGHT, World, WorldConfig
 MODES = ("lockstep", "realtime")
 DIAGNOSTICS_PERIOD_S = 1.0
 NODE_NAME = "sim_node"
+DEFAULT_POSE_EVERY_N_STEPS = 5
 COUNTERS = ("commands", "rejected_non_finite", "clamped", "steps", "episodes", "goal", "collision", "timeout")
 
 
@@ -62,6 +63,9 @@ class SimNode(Node):
         self.mode = self._parameter("mode", "lockstep")
         if self.mode not in MODES:
             raise FuzzyQError(f"parameter mode must be one of {MODES}, got {self.mode!r}")
+        self.pose_every = self._parameter("pose_every_n_steps", DEFAULT_POSE_EVERY_N_STEPS)
+        if self.pose_every < 1:
+            raise FuzzyQError(f"parameter pose_every_n_steps must be >= 1, got {self.pose_every}")
         defaults = WorldConfig()
         values = {field.name: self._parameter(field.name, getattr(defaults, field.name)) for field in fields(defaults)}
         try:
@@ -79,6 +83,7 @@ class SimNode(Node):
         self._goal_pub = self.create_publisher(LaserScan, cv.GOAL_TOPIC, cv.STATE_QOS)
         self._step_pub = self.create_publisher(DiagnosticArray, cv.STEP_TOPIC, cv.STATE_QOS)
         self._pose_pub = self.create_publisher(PoseStamped, cv.POSE_TOPIC, cv.STATE_QOS)
+        self._scan_sampled_pub = self.create_publisher(LaserScan, cv.SCAN_SAMPLED_TOPIC, cv.STATE_QOS)
         self._arena_pub = self.create_publisher(MarkerArray, cv.ARENA_TOPIC, cv.ARENA_QOS)
         self._clock_pub = self.create_publisher(Clock, cv.CLOCK_TOPIC, cv.CLOCK_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
@@ -147,21 +152,22 @@ class SimNode(Node):
     ) -> None:
         stamp_ns = self.step_counter * self._period_ns
         cfg = self.config
-        self._scan_pub.publish(
-            cv.encode_scan(
-                obs.scan_ranges, angle_min=self._angle_min, angle_increment=self._angle_increment, range_min=0.0,
-                range_max=cfg.ray_range, stamp_ns=stamp_ns, scan_time=cfg.control_period,
-            )
+        scan = cv.encode_scan(
+            obs.scan_ranges, angle_min=self._angle_min, angle_increment=self._angle_increment, range_min=0.0,
+            range_max=cfg.ray_range, stamp_ns=stamp_ns, scan_time=cfg.control_period,
         )
+        self._scan_pub.publish(scan)
         self._goal_pub.publish(
             cv.encode_goal(obs.goal_bearing, obs.goal_distance, range_max=cfg.arena_diagonal, stamp_ns=stamp_ns)
         )
         self._step_pub.publish(
             cv.encode_step(cv.StepStatus(outcome, self.world.episode, step, reward, terminated, truncated, stamp_ns))
         )
-        x, y, yaw = obs.pose
-        self._pose_pub.publish(cv.encode_pose(x, y, yaw, stamp_ns))
         self._clock_pub.publish(Clock(clock=cv.ns_to_stamp(stamp_ns)))
+        if step % self.pose_every == 0 or terminated or truncated:
+            x, y, yaw = obs.pose
+            self._pose_pub.publish(cv.encode_pose(x, y, yaw, stamp_ns))
+            self._scan_sampled_pub.publish(scan)
 
     def publish_diagnostics(self) -> None:
         """The counters on ``/diagnostics`` (status ``sim_node``, message = mode)."""

@@ -59,7 +59,7 @@ def test_monitor_records_what_it_is_fed(ros_context: object, tmp_path: Path) -> 
         pubs = {
             "arena": node.create_publisher(MarkerArray, cv.ARENA_TOPIC, cv.ARENA_QOS),
             "pose": node.create_publisher(PoseStamped, cv.POSE_TOPIC, cv.STATE_QOS),
-            "scan": node.create_publisher(LaserScan, cv.SCAN_TOPIC, cv.STATE_QOS),
+            "scan": node.create_publisher(LaserScan, cv.SCAN_SAMPLED_TOPIC, cv.STATE_QOS),
             "goal": node.create_publisher(LaserScan, cv.GOAL_TOPIC, cv.STATE_QOS),
             "episode": node.create_publisher(DiagnosticArray, cv.EPISODE_TOPIC, cv.STATE_QOS),
             "sv": node.create_publisher(Float64MultiArray, cv.SINGULAR_VALUES_TOPIC, cv.STATE_QOS),

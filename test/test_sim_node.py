@@ -90,7 +90,7 @@ def twist(vx: float, vy: float = 0.0) -> Twist:
 def test_lockstep_over_dds_pairs_every_step_and_rejects_non_finite(ros_context: object) -> None:
     sim = subprocess.Popen(
         [sys.executable, "-m", "sim_node.node", "--ros-args", "--params-file", str(CONFIG),
-         "-p", "layout:=corridor", "-p", "seed:=5", "-p", "random_start_yaw:=false"],
+         "-p", "layout:=corridor", "-p", "seed:=5", "-p", "random_start_yaw:=false", "-p", "pose_every_n_steps:=1"],
         stderr=subprocess.PIPE, text=True,
     )
     probe = Probe(ros_context)
@@ -174,7 +174,8 @@ def test_wrong_parameter_type_in_process_is_a_fuzzy_q_error(ros_context: object)
 
 def test_realtime_mode_steps_on_its_timer_holding_the_command_and_resets(ros_context: object) -> None:
     overrides = [Parameter(name, value=value) for name, value in (("mode", "realtime"), ("control_period", 0.02),
-                                                                  ("step_limit", 3), ("layout", "empty"))]
+                                                                  ("step_limit", 3), ("layout", "empty"),
+                                                                  ("pose_every_n_steps", 1))]
     node = SimNode(context=ros_context, parameter_overrides=overrides)
     probe = Probe(ros_context)
     probe.executor.add_node(node)
