@@ -60,8 +60,9 @@ ORTHONORMAL_ATOL = 1e-12
 RESIDUAL_BATCH = 64
 """Most updates buffered before they are added to the residual accumulators (fewer when ∏ r is large)."""
 
-BUFFER_ENTRIES = 1 << 18
-"""Cap on buffered rows × ∏ r, so a flush's leave-one-out products stay within a few MB."""
+BUFFER_ENTRIES = 1 << 21
+"""Cap on buffered rows × ∏ r, so a flush's leave-one-out products stay within tens of MB (10 rows at the 2·10^5
+parameters of the navigation rule base: 7.5 → 2.0 ms per update against one row)."""
 
 BOUND_SLACK = 1e-14
 """Added under the square root of ‖m_n‖² − ‖m_nʳ‖², so that rounding never lets the growth bound undershoot."""
