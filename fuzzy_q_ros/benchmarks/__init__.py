@@ -8,6 +8,7 @@ returning ``{"metrics": {metric: number}, "data": {...}}`` (``data`` is optional
 from __future__ import annotations
 
 import importlib
+import os
 import pkgutil
 import platform
 import statistics
@@ -36,9 +37,8 @@ def machine() -> str:
             cpu = next(line.split(":", 1)[1].strip() for line in handle if line.startswith("model name"))
     except (OSError, StopIteration):
         pass
-    import os
-
-    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+    system = f"{platform.system()} {platform.release()}"
+    return f"{cpu}, {os.cpu_count()} cores, {system}, Python {platform.python_version()}"
 
 
 def median_seconds(fn: Callable[[], object], repeats: int, warmup: int = 1) -> float:
