@@ -35,7 +35,7 @@ learner_node:
     step_size_exponent: 0.6
     exploration: "epsilon"               # epsilon | boltzmann
     epsilon_start: 0.3
-    epsilon_end: 0.05
+    epsilon_end: 0.02
     epsilon_decay_steps: 250000          # linear decay; half of the default 500k-step run
     temperature: 0.05
     trace_decay: 0.0

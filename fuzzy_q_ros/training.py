@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.fuzzy_q_learning import FQLConfig, FuzzyQLearner
+from fuzzy_q_ros.fuzzy_q_learning import Evaluation, FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.state import StateBuilder, StateDesign
 from sim_node.world import World, WorldConfig
 
@@ -62,6 +62,7 @@ class NavigationAgent:
         self.learner, self.design, self.learning, self.policy = learner, design, learn, policy
         self.builder = StateBuilder(design)
         self.state: np.ndarray | None = None
+        self._evaluation: Evaluation | None = None
         self.action = 0
         self.episode_return = 0.0
         self.episode_length = 0
@@ -73,17 +74,24 @@ class NavigationAgent:
         self.builder.reset()
         self.episode_return, self.episode_length = 0.0, 0
         self.state = self.builder.state(ranges, angles, goal_bearing, goal_distance)
+        self._evaluation = self.learner.evaluate(self.state) if self.policy == "learned" else None
         return self._command(goal_bearing)
 
     def step(self, ranges: np.ndarray, angles: np.ndarray, goal_bearing: float, goal_distance: float,
              *, reward: float, terminated: bool, truncated: bool) -> tuple[float, float, float] | None:
         """The observation after a command with its reward; learns (train mode) and returns the next command,
-        or ``None`` when the episode ended (terminated or truncated)."""
+        or ``None`` when the episode ended (terminated or truncated).
+
+        The new state is fired once (:meth:`~fuzzy_q_ros.fuzzy_q_learning.FuzzyQLearner.evaluate`) and handed to
+        ``learn`` (bootstrap), ``act`` and the next step's ``learn``; a terminal one is not fired at all."""
         if self.state is None:
             raise FuzzyQError("a step arrived before the episode's reset observation")
         next_state = self.builder.state(ranges, angles, goal_bearing, goal_distance)
+        following: np.ndarray | Evaluation = next_state
+        if self.policy == "learned" and not terminated and (self.learning or not truncated):
+            following = self.learner.evaluate(next_state)
         if self.learning:
-            self.learner.learn(self.state, self.action, reward, next_state, terminated=terminated,
+            self.learner.learn(self._current(), self.action, reward, following, terminated=terminated,
                                truncated=truncated)
         self.transitions += 1
         self.episode_return += reward
@@ -94,15 +102,21 @@ class NavigationAgent:
                 self.learner.end_episode()
             return None
         self.state = next_state
+        self._evaluation = following
         return self._command(goal_bearing)
+
+    def _current(self) -> np.ndarray | Evaluation:
+        """The current state's evaluation (or the state, when ``state`` was replaced from outside)."""
+        evaluation = self._evaluation
+        return evaluation if evaluation is not None and evaluation.state is self.state else self.state
 
     def _command(self, goal_bearing: float) -> tuple[float, float, float]:
         if self.policy == "straight":
             self.action = self.design.actions // 2
         elif self.learning:
-            self.action = self.learner.act(self.state)
+            self.action = self.learner.act(self._current())
         else:
-            self.action = self.learner.greedy_action(self.state)
+            self.action = self.learner.greedy_action(self._current())
         return self.builder.command(self.action, goal_bearing)
 
 
@@ -131,10 +145,11 @@ class EpisodeStats:
 
 def learner_config(steps: int, seed: int = 0, **overrides: Any) -> FQLConfig:
     """The default hyper-parameters for a run of ``steps`` learning steps: a per-rule step size decaying with the
-    visits, α = 0.5 / (1 + n)^0.6, γ = 0.95, ε from 0.3 to 0.05 linearly over the first half of the run;
-    ``overrides`` replace fields. (Measured against constant α = 0.2 in :mod:`fuzzy_q_ros.state`.)"""
+    visits, α = 0.5 / (1 + n)^0.6, γ = 0.95, ε from 0.3 to 0.02 linearly over the first half of the run;
+    ``overrides`` replace fields. (Measured against constant α = 0.2 in :mod:`fuzzy_q_ros.state`; ε_end 0.02 vs
+    0.05, run seed 2, 500k steps: greedy success 95.4 % vs 94.2 %, training-success tail drop 3.1 vs 3.5 points.)"""
     values = {"discount": 0.95, "step_size": 0.5, "step_size_schedule": "visits", "step_size_exponent": 0.6,
-              "epsilon_start": 0.3, "epsilon_end": 0.05, "epsilon_decay_steps": max(steps // 2, 1), "seed": seed}
+              "epsilon_start": 0.3, "epsilon_end": 0.02, "epsilon_decay_steps": max(steps // 2, 1), "seed": seed}
     values.update(overrides)
     return FQLConfig(**values)
 
