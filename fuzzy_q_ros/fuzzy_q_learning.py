@@ -11,6 +11,8 @@ learned: the full :class:`~fuzzy_q_ros.rule_base.RuleBase` (consequent tensor q)
 * ``td_update(firing, u, td_error, step)``: add α · ∏μ · μ_u(a) · td_error to every parameter the firing touches,
   eq. 7, with α from the :class:`StepSize` (the value function owns any per-parameter visit counts);
 * ``visit(firing, u)``: count the visit of the firing rules with action u (for decaying step sizes);
+* optionally ``td_update_and_visit(firing, u, td_error, step)``: the two above in one pass (same result), used
+  when present;
 * ``checkpoint_kind`` (str), ``checkpoint_arrays() -> dict[str, ndarray]``, ``checkpoint_meta() -> dict`` and a
   classmethod ``from_checkpoint(arrays, meta, path)``, used by :mod:`fuzzy_q_ros.checkpoint`.
 
@@ -18,6 +20,11 @@ Update (eq. 7) for a transition (s, u, g, s'):
 ``δ = g + γ · max_v Q̃(s', v) − Q̃(s, u)``; a *terminated* transition (goal, collision) is not bootstrapped
 (``δ = g − Q̃(s, u)``) while a *truncated* one (time limit) is, since the state itself is not terminal.
 Greedy ties (eq. 4) are broken deterministically towards the lowest action index.
+
+A training loop fires each state once: :meth:`FuzzyQLearner.evaluate` turns the new state s' into an
+:class:`Evaluation` (its firing, and its Q̃ values until the next update), which ``learn`` bootstraps from, ``act``
+chooses at, and the next step's ``learn`` updates from, so a step costs one firing, Q̃ at s' before and after the
+update, and one update (Q̃(s, ·) is the one ``act`` computed, as nothing changed since).
 
 Eligibility traces (optional, ``trace_decay`` λ > 0, off by default) are Watkins's Q(λ) with accumulating traces:
 each step's firing enters the trace list with weight 1, every TD error is applied to all entries with their weight,
@@ -50,7 +57,30 @@ class StepSize:
 
     def rates(self, visits: np.ndarray) -> np.ndarray:
         """α for each rule-action pair given its visit count before this update (same shape as ``visits``)."""
-        return self.alpha * np.exp(-self.exponent * np.log1p(visits))
+        rates = np.log1p(visits)
+        rates *= -self.exponent
+        np.exp(rates, out=rates)
+        rates *= self.alpha
+        return rates
+
+
+class Evaluation:
+    """A state with its firing and, until the learner's next update, its Q̃(s, ·): the hand-off between the calls
+    of a training loop (module docstring), made by :meth:`FuzzyQLearner.evaluate`.
+
+    Attributes
+    ----------
+    state : ndarray, shape (N,)
+    firing : the value function's firing of ``state``
+    value_function : the value function that fired it (another one fires the state again)
+    """
+
+    __slots__ = ("firing", "q", "state", "value_function", "version")
+
+    def __init__(self, state: np.ndarray, firing: Any, value_function: Any) -> None:
+        self.state, self.firing, self.value_function = state, firing, value_function
+        self.q: np.ndarray | None = None
+        self.version: object = None
 
 
 @runtime_checkable
@@ -179,6 +209,7 @@ class FuzzyQLearner:
         self._step = self.config.step
         self._trace_factor = self.config.discount * self.config.trace_decay
         self._traces: list[list[Any]] = []
+        self._version = object()
 
     @property
     def n_actions(self) -> int:
@@ -194,12 +225,28 @@ class FuzzyQLearner:
         fraction = self.global_step / config.epsilon_decay_steps
         return config.epsilon_start + fraction * (config.epsilon_end - config.epsilon_start)
 
-    def q_values(self, state: np.ndarray) -> np.ndarray:
-        """Q̃(s, A_u) for all u, shape (U,)."""
+    def evaluate(self, state: np.ndarray) -> Evaluation:
+        """Fire ``state`` (N,) once, for :meth:`q_values`, :meth:`act`, :meth:`greedy_action` and :meth:`learn`."""
         vf = self.value_function
-        return vf.q_values(vf.firing(state))
+        return Evaluation(state, vf.firing(state), vf)
 
-    def greedy_action(self, state: np.ndarray) -> int:
+    def _evaluation(self, state: np.ndarray | Evaluation) -> Evaluation:
+        if isinstance(state, Evaluation):
+            return state if state.value_function is self.value_function else self.evaluate(state.state)
+        return self.evaluate(state)
+
+    def _values(self, evaluation: Evaluation) -> np.ndarray:
+        """Q̃ of an evaluation, recomputed from its firing when an update came after it was last computed."""
+        if evaluation.version is not self._version:
+            evaluation.q = self.value_function.q_values(evaluation.firing)
+            evaluation.version = self._version
+        return evaluation.q
+
+    def q_values(self, state: np.ndarray | Evaluation) -> np.ndarray:
+        """Q̃(s, A_u) for all u, shape (U,), of a state (N,) or an :class:`Evaluation` (its array: read-only)."""
+        return self._values(self._evaluation(state))
+
+    def greedy_action(self, state: np.ndarray | Evaluation) -> int:
         """Eq. 4: argmax_u Q̃(s, A_u), ties to the lowest index."""
         return int(np.argmax(self.q_values(state)))
 
@@ -216,8 +263,9 @@ class FuzzyQLearner:
         probabilities[int(np.argmax(q))] += 1.0 - self.epsilon
         return probabilities
 
-    def act(self, state: np.ndarray) -> int:
-        """Choose the behaviour action at ``state`` with the configured exploration (seeded Generator).
+    def act(self, state: np.ndarray | Evaluation) -> int:
+        """Choose the behaviour action at ``state`` (N,) or an :class:`Evaluation` with the configured exploration
+        (seeded Generator).
 
         ε-greedy draws one uniform number, and a uniform action when it is below ε; Boltzmann samples the softmax.
         A non-greedy choice cuts the eligibility traces (Watkins).
@@ -236,33 +284,41 @@ class FuzzyQLearner:
             self._traces.clear()
         return action
 
-    def learn(self, state: np.ndarray, action: int, reward: float, next_state: np.ndarray, *,
-              terminated: bool, truncated: bool = False) -> float:
+    def learn(self, state: np.ndarray | Evaluation, action: int, reward: float, next_state: np.ndarray | Evaluation,
+              *, terminated: bool, truncated: bool = False) -> float:
         """Apply eq. 7 for the transition (s, u, g, s') and return the TD error δ.
 
-        ``terminated``: s' is terminal, no bootstrap. ``truncated``: the episode stops at s' for a time limit,
-        bootstrapped. Either ends the episode (counter, traces). Cost: two firings, two Q̃ evaluations and one update
-        of the 2^N firing rules (times the number of live trace entries when λ > 0).
+        s and s' are states (N,) or their :class:`Evaluation` (then neither is fired again, and Q̃(s, ·) is reused
+        when no update came since it was computed). ``terminated``: s' is terminal, no bootstrap. ``truncated``: the
+        episode stops at s' for a time limit, bootstrapped. Either ends the episode (counter, traces). Cost: at most
+        two firings, two Q̃ evaluations and one update of the 2^N firing rules (times the number of live trace
+        entries when λ > 0).
         """
         if not 0 <= action < self.value_function.n_actions:
             raise FuzzyQError(f"action {action!r} is not in 0..{self.value_function.n_actions - 1}")
         if not math.isfinite(reward):
             raise FuzzyQError(f"reward must be finite, got {reward!r}")
         vf = self.value_function
-        firing = vf.firing(state)
+        current = self._evaluation(state)
+        firing = current.firing
         target = reward
         if not terminated:
-            target += self.config.discount * float(vf.q_values(vf.firing(next_state)).max())
-        td_error = target - float(vf.q_values(firing)[action])
+            target += self.config.discount * float(self._values(self._evaluation(next_state)).max())
+        td_error = target - float(self._values(current)[action])
+        self._version = object()
+        update_and_visit = getattr(vf, "td_update_and_visit", None)
         if self._trace_factor:
             self._traces.append([firing, action, 1.0])
             for entry in self._traces:
                 vf.td_update(entry[0], entry[1], td_error * entry[2], self._step)
                 entry[2] *= self._trace_factor
             self._traces = [entry for entry in self._traces if entry[2] >= self.config.trace_cutoff]
+            vf.visit(firing, action)
+        elif update_and_visit is not None:
+            update_and_visit(firing, action, td_error, self._step)
         else:
             vf.td_update(firing, action, td_error, self._step)
-        vf.visit(firing, action)
+            vf.visit(firing, action)
         self.global_step += 1
         if terminated or truncated:
             self.end_episode()

@@ -92,6 +92,13 @@ class Antecedents:
         self._corner_pick = (2 * self._dims + self.corners).astype(np.intp)
         self._corner_select = np.zeros((2**n, 2 * n))
         np.put_along_axis(self._corner_select, self._corner_pick, 1.0, axis=1)
+        self._state_shape = (n,)
+        self._zeros = np.zeros(n)
+        self._pair_sign = np.array([-1.0, 1.0])
+        self._pair_base = np.array([1.0, 0.0])
+        self._pair = np.empty((n, 2))
+        self._pair_flat = self._pair.reshape(-1)
+        self._log_pair = np.empty(2 * n)
         self._recent: dict[bytes, Firing] = {}
 
     @property
@@ -117,17 +124,22 @@ class Antecedents:
     def firing(self, state: np.ndarray) -> Firing:
         """The 2^N rules firing at one state of shape (N,) (clamped to the partitions' ranges), see :class:`Firing`.
 
-        The strengths ∏_n μ are one matmul in the log domain, exp(S @ log(pair)), with S the precomputed (2^N, 2N)
-        0/1 selection of each corner's two-per-dimension weights: about 3x cheaper in numpy than 2^N·N products. A
-        zero membership enters as :data:`LOG_ZERO`, so rules outside the support get exactly 0 and at the cores the
-        strengths are exactly 0 and 1 (tabular Q-learning is reproduced bit for bit); elsewhere the relative
-        rounding is O(N·eps). Cost: O(N·I_max) for the cell, O(2^N·N) for the strengths; no loop over rules.
+        All dimensions at once: the cell is one comparison of x with the padded interior centres (N, I_max - 2),
+        the pair (μ_k, μ_{k+1}) = (1 - t, t) of every dimension one broadcast, and the strengths ∏_n μ one matmul
+        in the log domain, exp(S @ log(pair)), with S the precomputed (2^N, 2N) 0/1 selection of each corner's
+        two-per-dimension weights: about 3x cheaper in numpy than 2^N·N products. A zero membership enters as
+        :data:`LOG_ZERO`, so rules outside the support get exactly 0 and at the cores the strengths are exactly 0
+        and 1 (tabular Q-learning is reproduced bit for bit); elsewhere the relative rounding is O(N·eps). The rows
+        are the lower corner's flat index plus the precomputed corner offsets. Cost: O(N·I_max) for the cell,
+        O(2^N·N) for the strengths; about a dozen numpy calls, no loop over dimensions or rules.
 
-        The last :data:`RECENT_FIRINGS` firings are kept by state value, because a learning loop asks for the same
-        state three times (act at s', bootstrap at s', then learn from s'); a repeat costs a dict look-up. The
-        returned arrays are shared: treat them as read-only.
+        The last :data:`RECENT_FIRINGS` firings are kept by state value, so a caller that asks again for a state it
+        already fired (a learning loop that hands over s' as the next s by value) gets the same object back for a
+        dict look-up. The returned arrays are shared: treat them as read-only.
         """
-        x = self.check_states(state, batched=False)
+        x = np.asarray(state, dtype=np.float64)
+        if x.shape != self._state_shape or x.dot(self._zeros) != 0.0:
+            x = self.check_states(x, batched=False)
         key = x.tobytes()
         recent = self._recent.get(key)
         if recent is not None:
@@ -136,12 +148,14 @@ class Antecedents:
         lower = (self._interior <= x[:, None]).sum(axis=1)
         cell = lower + self._cell_offsets
         upper = (x - self._centres_flat.take(cell)) / self._widths_flat.take(cell)
-        pair = np.empty((self.n_dimensions, 2))
-        pair[:, 0] = 1.0 - upper
-        pair[:, 1] = upper
-        log_pair = np.log(pair, out=np.full(pair.shape, LOG_ZERO), where=pair > 0.0).ravel()
-        strengths = np.exp(self._corner_select @ log_pair)
-        firing = Firing(lower @ self.strides + self.corner_offsets, strengths, lower, upper)
+        np.multiply(upper[:, None], self._pair_sign, out=self._pair)
+        self._pair += self._pair_base
+        log_pair = self._log_pair
+        log_pair.fill(LOG_ZERO)
+        np.log(self._pair_flat, out=log_pair, where=self._pair_flat > 0.0)
+        strengths = self._corner_select @ log_pair
+        np.exp(strengths, out=strengths)
+        firing = Firing(self.corner_offsets + lower @ self.strides, strengths, lower, upper)
         if len(self._recent) >= RECENT_FIRINGS:
             del self._recent[next(iter(self._recent))]
         self._recent[key] = firing

@@ -63,8 +63,8 @@ class RuleBase:
         self._q = self._tensor(q, "consequent tensor q", non_negative=False)
         self._visits = self._tensor(visits, "visit counts", non_negative=True)
         self._table = self._q.reshape(-1, self.n_actions)
-        self._columns = tuple(self._table[:, u] for u in range(self.n_actions))
-        self._visit_columns = tuple(self._visits.reshape(-1, self.n_actions)[:, u] for u in range(self.n_actions))
+        self._q_flat = self._q.reshape(-1)
+        self._visits_flat = self._visits.reshape(-1)
 
     def _tensor(self, values: np.ndarray | None, what: str, non_negative: bool) -> np.ndarray:
         if values is None:
@@ -128,7 +128,8 @@ class RuleBase:
 
     def visit(self, firing: Firing, action: int) -> None:
         """Add the firing strengths to the visit counts of the firing rules with action ``action``."""
-        self._visit_columns[action][firing.rows] += firing.strengths
+        index = self._pair_index(firing, action)
+        self._visits_flat[index] = self._visits_flat.take(index) + firing.strengths
 
     def td_update(self, firing: Firing, action: int, td_error: float, step: StepSize) -> None:
         """Eq. 7: q[i, u] += α_{i,u} · ∏μ_i · μ_u(a) · td_error for the firing rules, with μ_u(a) one-hot at u.
@@ -136,12 +137,32 @@ class RuleBase:
         The step sizes α_{i,u} come from ``step`` and the current visit counts (constant or decaying per rule).
         Cost O(2^N).
         """
+        index = self._pair_index(firing, action)
+        self._update(index, self._visits_flat.take(index) if step.exponent else None, firing, td_error, step)
+
+    def td_update_and_visit(self, firing: Firing, action: int, td_error: float, step: StepSize) -> None:
+        """:meth:`td_update` then :meth:`visit` (the same result) in one pass over the firing rules' entries."""
+        index = self._pair_index(firing, action)
+        visits = self._visits_flat.take(index)
+        self._update(index, visits if step.exponent else None, firing, td_error, step)
+        visits += firing.strengths
+        self._visits_flat[index] = visits
+
+    def _pair_index(self, firing: Firing, action: int) -> np.ndarray:
+        """Flat indices into q.ravel() (and visits) of the firing rules with action ``action``, shape (2^N,)."""
+        index = firing.rows * self.n_actions
+        index += action
+        return index
+
+    def _update(self, index: np.ndarray, visits: np.ndarray | None, firing: Firing, td_error: float,
+                step: StepSize) -> None:
         increment = td_error * firing.strengths
-        if step.exponent:
-            increment *= step.rates(self._visit_columns[action][firing.rows])
-        else:
+        if visits is None:
             increment *= step.alpha
-        self._columns[action][firing.rows] += increment
+        else:
+            increment *= step.rates(visits)
+        increment += self._q_flat.take(index)
+        self._q_flat[index] = increment
 
     def checkpoint_arrays(self) -> dict[str, np.ndarray]:
         """The arrays a checkpoint stores: ``q``, ``visits``, ``state_centres_<n>`` and ``action_centres``."""
