@@ -130,16 +130,46 @@ def sector_clearances(ranges: np.ndarray, angles: np.ndarray, goal_bearing: floa
                       robot_radius: float) -> np.ndarray:
     """The S goal-aligned sector clearances (m), shape (S,), from K rays ``ranges`` (K,) at ``angles`` (K,) rad.
 
-    Sector j (centre goal_bearing + 2πj/S, half width π/S, both edges included) takes the smallest range of its
-    rays minus ``robot_radius``, floored at 0. A sector with no ray (S > K) takes the ray nearest its centre.
+    Sector j (centre goal_bearing + 2πj/S, half width π/S, both edges included: a ray within 1e-9 rad of an edge
+    belongs to both sectors) takes the smallest range of its rays minus ``robot_radius``, floored at 0. A sector
+    with no ray (S > K) takes the ray nearest its centre. A NaN range, angle or bearing raises FuzzyQError.
+
+    One pass over the rays: a ray at p = (angle - bearing)·S/2π sector widths from sector 0's centre lies in sector
+    round(p) mod S, and only when |p - round(p)| is within the edge tolerance also in the neighbour, which is then
+    decided by |remainder(angle - centre, 2π)| <= π/S + 1e-9. Cost O(K + S) scalar operations (K = 16, S = 8:
+    a few µs; an (S, K) numpy offset table costs three times as much in call overhead).
     """
-    centres = goal_bearing + TWO_PI * np.arange(sectors) / sectors
-    offsets = np.abs(wrap(angles[None, :] - centres[:, None]))
-    inside = offsets <= math.pi / sectors + 1e-9
-    nearest = offsets == offsets.min(axis=1, keepdims=True)
-    inside |= ~inside.any(axis=1, keepdims=True) & nearest
-    smallest = np.where(inside, ranges[None, :], np.inf).min(axis=1)
-    return np.maximum(smallest - robot_radius, 0.0)
+    scale = sectors / TWO_PI
+    half_width = math.pi / sectors + 1e-9
+    edge = 0.5 - 2e-9 * scale
+    smallest = [math.inf] * sectors
+    seen = [False] * sectors
+    distances = ranges.tolist()
+    if any(map(math.isnan, distances)):
+        raise FuzzyQError("sector clearances: a ray range is NaN")
+    try:
+        for angle, distance in zip(angles.tolist(), distances, strict=True):
+            p = (angle - goal_bearing) * scale
+            j = round(p)
+            sector = j % sectors
+            seen[sector] = True
+            smallest[sector] = min(smallest[sector], distance)
+            if abs(p - j) >= edge:
+                other = (j + 1 if p > j else j - 1) % sectors
+                if abs(math.remainder(angle - (goal_bearing + TWO_PI * other / sectors), TWO_PI)) <= half_width:
+                    seen[other] = True
+                    smallest[other] = min(smallest[other], distance)
+    except (ValueError, OverflowError) as error:
+        raise FuzzyQError(f"sector clearances need finite ray angles and goal bearing ({error})") from None
+    clearances = np.array(smallest)
+    if not all(seen):
+        empty = np.flatnonzero(~np.array(seen))
+        centres = goal_bearing + TWO_PI * empty / sectors
+        offsets = np.abs(wrap(angles[None, :] - centres[:, None]))
+        nearest = offsets == offsets.min(axis=1, keepdims=True)
+        clearances[empty] = np.where(nearest, ranges[None, :], np.inf).min(axis=1)
+    clearances -= robot_radius
+    return np.maximum(clearances, 0.0, out=clearances)
 
 
 class StateBuilder:

@@ -17,7 +17,11 @@ from fuzzy_q_ros.training import design_of
 K = 16
 ANGLES = -math.pi + 2 * math.pi * np.arange(K) / K
 ranges_strategy = st.lists(st.floats(0.0, 4.0), min_size=K, max_size=K).map(np.array)
-bearing_strategy = st.floats(-math.pi, math.pi - 1e-9)
+bearing_strategy = st.floats(-math.pi, math.pi - 1e-9).filter(
+    lambda b: abs(abs(math.remainder(b, math.pi / 8)) - 1e-9) > 1e-12)
+"""Goal bearings, except those within 1e-12 of k·π/8 ± 1e-9, where a ray sits exactly on a sector's tolerance
+boundary (edge + 1e-9) and whether it counts is decided by rounding (the oracle's, and differently after a
+rotation): no implementation can match both there. Rays exactly on the edges (bearing k·π/8) stay in."""
 
 
 def oracle(ranges: np.ndarray, angles: np.ndarray, bearing: float, sectors: int, radius: float) -> list[float]:
