@@ -199,7 +199,8 @@ class StateBuilder:
         state[d.sectors] = goal_distance
         if d.memory:
             previous = goal_bearing if self.previous_heading is None else self.previous_heading
-            state[d.sectors + 1] = (previous - goal_bearing + math.pi) % TWO_PI - math.pi
+            memory = (previous - goal_bearing + math.pi) % TWO_PI - math.pi
+            state[d.sectors + 1] = memory if memory < math.pi else -math.pi
         return state
 
     def command(self, action: int, goal_bearing: float) -> tuple[float, float, float]:
