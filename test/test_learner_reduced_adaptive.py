@@ -43,7 +43,8 @@ def test_learner_node_trains_rank_adaptive_end_to_end(tmp_path):
         "sim_node": {"mode": "lockstep", "seed": 5},
         "learner_node": {"mode": "train", "rule_base": "reduced_adaptive", "seed": 5,
                          "checkpoint_out": str(checkpoint), "max_episodes": 30, "reduce_after_steps": 150,
-                         "growth_threshold": 0.01, "refine_every_episodes": 4, "reduce_every_episodes": 0},
+                         "growth_threshold": 0.01, "refine_every_episodes": 4, "reduce_every_episodes": 0,
+                         "step_size_schedule": "constant", "max_parameters": 250_000},
     }
     record, _ = run_graph(tmp_path, parameters)
     counters = record.counters["learner_node"]
@@ -55,7 +56,8 @@ def test_learner_node_trains_rank_adaptive_end_to_end(tmp_path):
     value_function = learner.value_function
     assert isinstance(value_function, ReducedValueFunction)
     assert value_function.growths and value_function.growth_threshold == 0.01
-    assert value_function.stored_parameters < StateDesign().rule_base().stored_parameters
+    assert value_function.max_parameters == 250_000
+    assert value_function.stored_parameters < StateDesign().rule_base().stored_parameters / 5
     sizes = [p.size for p in value_function.partitions]
     default = [p.size for p in StateDesign().partitions()]
     assert sum(sizes) - sum(default) == counters["refinements"]
