@@ -19,6 +19,7 @@ learner_node:
     rolling_window: 200                  # episodes of the rolling rates on /fuzzy_q/episode
     max_steps: 0                         # stop commanding at the first episode end after this many transitions (0 = never)
     max_episodes: 0                      # stop commanding after this many episodes (0 = never)
+    max_seconds: 0.0                     # stop commanding at the first episode end after this much wall time since the first command (0.0 = never)
     # state design (fuzzy_q_ros/state.py); must match checkpoint_in
     sectors: 8                           # goal-aligned clearance sectors
     clearance_centres: [0.0, 0.4, 1.5]   # m

@@ -101,6 +101,8 @@ class LearnerNode(Node):
         window = p("rolling_window", 200)
         self.max_steps = p("max_steps", 0)
         self.max_episodes = p("max_episodes", 0)
+        self.max_seconds = p("max_seconds", 0.0)
+        self.started_at: float | None = None
         self.reduce_after = p("reduce_after_steps", 0)
         self.growth_threshold = p("growth_threshold", DEFAULT_GROWTH_THRESHOLD)
         self.max_ranks = tuple(p("max_ranks", [0]))
@@ -180,6 +182,9 @@ class LearnerNode(Node):
         for name in ("num_rays", "pairing_window", "latency_window", "rolling_window"):
             if self.get_parameter(name).value < 1:
                 raise FuzzyQError(f"parameter {name} must be >= 1, got {self.get_parameter(name).value}")
+        if not (math.isfinite(self.max_seconds) and self.max_seconds >= 0.0):
+            raise FuzzyQError(f"parameter max_seconds must be a finite number >= 0 (0: no limit), "
+                              f"got {self.max_seconds}")
         if self.mode == "eval" and not self.checkpoint_in:
             raise FuzzyQError("parameter checkpoint_in must name a checkpoint in eval mode")
 
@@ -347,6 +352,7 @@ class LearnerNode(Node):
                 return
             self.matched = True
             self._match_timer.cancel()
+            self.started_at = time.monotonic()
         msg = Twist()
         msg.linear.x, msg.linear.y, msg.angular.z = command
         self._cmd_pub.publish(msg)
@@ -358,9 +364,12 @@ class LearnerNode(Node):
             self.send(command)
 
     def budget_spent(self) -> bool:
-        """True once ``max_episodes`` episodes or ``max_steps`` transitions (0: no limit) are done."""
+        """True once ``max_episodes`` episodes or ``max_steps`` transitions are done, or ``max_seconds`` of wall
+        time have passed since the first command (0: no limit)."""
         return bool(self.max_episodes and self.episodes_done >= self.max_episodes) or bool(
-            self.max_steps and self.counters["transitions"] >= self.max_steps)
+            self.max_steps and self.counters["transitions"] >= self.max_steps) or bool(
+            self.max_seconds and self.started_at is not None
+            and time.monotonic() - self.started_at >= self.max_seconds)
 
     def stop_at_budget(self) -> None:
         """The budget is spent at this episode end: command nothing more (a lockstep graph goes idle), save the

@@ -143,7 +143,7 @@ def test_pairs_by_stamp_counts_bad_input_and_keeps_running(ros_context: object, 
     ("param", "named"),
     [("no_such_parameter:=1", "no_such_parameter"), ("sectors:=0", "sectors"), ("mode:=fly", "mode"),
      ("epsilon_start:=1.5", "epsilon_start"), ("reduction_ranks:=[2,2]", "reduction_ranks"),
-     ("max_speed:=fast", "max_speed")],
+     ("max_speed:=fast", "max_speed"), ("max_seconds:=-1.0", "max_seconds")],
 )
 def test_bad_parameter_stops_the_node_naming_it(param: str, named: str) -> None:
     process = start_node(param, "rule_base:=reduced") if named == "reduction_ranks" else start_node(param)

@@ -40,9 +40,12 @@ LAYOUTS = ("random", "cluttered", "corridor", "empty")
 RULE_BASES = ("full", "reduced")
 PROGRESS_PERIOD_S = 1.0
 STALL_TIMEOUT_S = 60.0
-DEFAULT_STEPS = 150_000
-"""The default budget: what the three-process graph trains in under 10 minutes on a 2-core machine (measured
-~300 steps/s under load, README "Training")."""
+DEFAULT_STEPS = 300_000
+"""The default step budget: what the three-process graph trains in about 9 minutes on a 2-core machine (measured
+~550 steps/s, README "Results"); in-process runs of 300k steps reach 87–95 % greedy success by seed, 500k 94–97 %."""
+DEFAULT_MAX_MINUTES = 9.0
+"""The default wall-clock cap, so that `make run` (training, start-up and evaluation) stays within 10 minutes on a
+slower machine: the learner stops at the first episode end after it."""
 START_ORDER = ("monitor_node", "sim_node", "learner_node")
 """Each node starts once the one before reports on /diagnostics, so the monitor and this process are subscribed
 before the learner's first command (the learner starts the run)."""
@@ -57,6 +60,16 @@ def _positive(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _minutes(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of minutes, got {text!r}") from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
     return value
 
 
@@ -79,6 +92,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     budget.add_argument("--steps", type=_positive,
                         help="train until the first episode end at or after this many learning steps "
                              f"(default {DEFAULT_STEPS})")
+    parser.add_argument("--max-minutes", type=_minutes, default=DEFAULT_MAX_MINUTES,
+                        help="also stop at the first episode end after this much training wall time "
+                             f"(default {DEFAULT_MAX_MINUTES:g}; 0 = no limit)")
     parser.add_argument("--seed", type=_non_negative, default=0,
                         help="seed of the world's episode sequence and of the learner's exploration (default 0)")
     parser.add_argument("--layout", choices=LAYOUTS, default="random", help="world layout (default random)")
@@ -148,7 +164,7 @@ def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> d
     learner: dict[str, Any] = {
         "mode": "train", "rule_base": args.rule_base, "seed": args.seed,
         "checkpoint_in": str(args.resume) if args.resume else "", "checkpoint_out": str(out / CHECKPOINT),
-        "max_episodes": args.episodes or 0, "max_steps": steps or 0,
+        "max_episodes": args.episodes or 0, "max_steps": steps or 0, "max_seconds": 60.0 * args.max_minutes,
     }
     if steps is not None and args.resume is None:
         from fuzzy_q_ros.training import learner_config
