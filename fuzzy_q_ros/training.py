@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import Counter, deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -241,6 +241,20 @@ def stability(curve: Sequence[dict[str, float]], tail: float = 0.2) -> dict[str,
     tail_values = [point["success_rate"] for point in curve if point["global_step"] >= cut]
     return {"best_success_rate": best, "tail_min_success_rate": min(tail_values),
             "tail_drop": best - min(tail_values)}
+
+
+def windowed_curve(episodes: Sequence[Mapping[str, Any]], window: int) -> list[dict[str, float]]:
+    """The success rate over each run of ``window`` consecutive episodes, as a learning curve for :func:`stability`.
+
+    ``episodes`` are per-episode records with ``outcome`` and ``global_step`` (in order); point i covers episodes
+    i - window + 1 … i and carries the ``global_step`` of episode i. Returns an empty list for fewer episodes.
+    """
+    if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+        raise FuzzyQError(f"window must be an integer >= 1, got {window!r}")
+    goals = np.cumsum([0] + [episode["outcome"] == "goal" for episode in episodes])
+    return [{"global_step": episodes[i]["global_step"],
+             "success_rate": float(goals[i + 1] - goals[i + 1 - window]) / window}
+            for i in range(window - 1, len(episodes))]
 
 
 def evaluate(policy: FuzzyQLearner | str, episodes: int, seed: int = EVAL_SEED, *, layout: str = "random",

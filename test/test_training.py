@@ -18,6 +18,7 @@ from fuzzy_q_ros.training import (
     run_episode,
     stability,
     train,
+    windowed_curve,
 )
 from sim_node.world import World, WorldConfig
 
@@ -98,3 +99,16 @@ def test_bad_input_is_refused() -> None:
     agent = NavigationAgent(None, StateDesign(), learn=False, policy="straight")
     with pytest.raises(FuzzyQError, match="reset"):
         agent.step(np.full(16, 4.0), np.zeros(16), 0.0, 1.0, reward=0.0, terminated=False, truncated=False)
+
+
+def test_windowed_curve_and_stability_judge_consecutive_episodes() -> None:
+    outcomes = ["goal"] * 6 + ["collision"] * 2 + ["goal"] * 2
+    episodes = [{"outcome": o, "global_step": 10 * (i + 1)} for i, o in enumerate(outcomes)]
+    curve = windowed_curve(episodes, 4)
+    assert [p["success_rate"] for p in curve] == [1.0, 1.0, 1.0, 0.75, 0.5, 0.5, 0.5]
+    assert [p["global_step"] for p in curve] == [40, 50, 60, 70, 80, 90, 100]
+    result = stability(curve, tail=0.5)
+    assert result == {"best_success_rate": 1.0, "tail_min_success_rate": 0.5, "tail_drop": 0.5}
+    assert windowed_curve(episodes[:3], 4) == []
+    with pytest.raises(FuzzyQError, match="window"):
+        windowed_curve(episodes, 0)

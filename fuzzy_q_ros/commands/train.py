@@ -43,6 +43,9 @@ STALL_TIMEOUT_S = 60.0
 DEFAULT_STEPS = 300_000
 """The default step budget: what the three-process graph trains in about 9 minutes on a 2-core machine (measured
 ~550 steps/s, README "Results"); in-process runs of 300k steps reach 87–95 % greedy success by seed, 500k 94–97 %."""
+STABILITY_WINDOW = 1000
+"""Episodes per point of the success curve that ``stability`` judges: with 200 the binomial noise of one window
+(±1.5 points at 95 %) spreads best and worst by about 6 points with no change in the policy."""
 DEFAULT_MAX_MINUTES = 9.0
 """The default wall-clock cap, so that `make run` (training, start-up and evaluation) stays within 10 minutes on a
 slower machine: the learner stops at the first episode end after it."""
@@ -275,7 +278,7 @@ class ProgressLine:
 def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: RunRecord,
               seconds: float, steps: int | None) -> dict[str, Any]:
     """summary.json: parameters, seeds, the learning curve, totals, rates, the nodes' final counters."""
-    from fuzzy_q_ros.training import EVAL_SEED, stability
+    from fuzzy_q_ros.training import EVAL_SEED, stability, windowed_curve
 
     sim = record.counters.get("sim_node", {})
     learner = record.counters.get("learner_node", {})
@@ -307,7 +310,8 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
         "transitions_match": sim.get("steps") == learner.get("transitions"),
         "episodes_missed_by_cli": missing,
         "counters": record.counters,
-        "stability": stability(curve) if curve else None,
+        "stability": stability(windowed) if (windowed := windowed_curve(curve, STABILITY_WINDOW)) else None,
+        "stability_window_episodes": STABILITY_WINDOW,
         "curve": curve,
         "files": {"checkpoint": CHECKPOINT, "recording": RECORDING,
                   "logs": sorted(f"{name}.log" for name in parameters)},
