@@ -41,17 +41,14 @@ undeclared one, stops the node at start-up with a message naming it (exit status
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections import Counter, deque
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
@@ -476,20 +473,8 @@ class LearnerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = LearnerNode()
-        hot_path.spin(node, node.hot)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except FuzzyQError as error:
-        print(f"{NODE_NAME}: error: {error}", file=sys.stderr)
-        sys.exit(2)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Console script ``learner_node`` (:func:`msg_tools.hot_path.run_node`)."""
+    hot_path.run_node(LearnerNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

@@ -12,13 +12,10 @@ is counted per reason, logged (throttled) and skipped; the counters go to ``/dia
 
 from __future__ import annotations
 
-import sys
 from collections import Counter
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
@@ -211,20 +208,8 @@ class MonitorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MonitorNode()
-        hot_path.spin(node, node.hot)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except FuzzyQError as error:
-        print(f"monitor_node: error: {error}", file=sys.stderr)
-        sys.exit(2)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Console script ``monitor_node`` (:func:`msg_tools.hot_path.run_node`)."""
+    hot_path.run_node(MonitorNode, "monitor_node", args)
 
 
 if __name__ == "__main__":

@@ -16,13 +16,18 @@ claims the group, which hides those subscriptions from its housekeeping executor
 
 from __future__ import annotations
 
+import sys
 import time
+from collections.abc import Callable
 
+import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor, TimeoutException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerGuardCondition
+
+from fuzzy_q_ros.errors import FuzzyQError
 
 HOUSEKEEPING_PERIOD_S = 0.1
 
@@ -119,3 +124,30 @@ def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSE
         executor.shutdown()
         if wait_set is not None:
             wait_set.destroy_when_not_in_use()
+
+
+def run_node(make_node: Callable[[], Node], name: str, args: list[str] | None = None, *,
+             lean: Callable[[Node], bool] = lambda node: True) -> None:
+    """The Jazzy ``main()`` of a fuzzy_q_ros node (DESIGN §4): init, build, spin, destroy, shut down.
+
+    The node is spun by :func:`spin` on its ``hot`` group when ``lean(node)``, else by ``rclpy.spin``. Ctrl-C and an
+    external shutdown end it quietly; a :class:`FuzzyQError` (an invalid parameter at start-up) is printed as
+    ``<name>: error: …`` and exits with status 2, without a traceback.
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        if lean(node):
+            spin(node, node.hot)
+        else:
+            rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except FuzzyQError as error:
+        print(f"{name}: error: {error}", file=sys.stderr)
+        sys.exit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -22,14 +22,11 @@ invalid value stops the node at start-up with a message naming the parameter (ex
 
 from __future__ import annotations
 
-import sys
 from dataclasses import fields
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
@@ -180,24 +177,8 @@ class SimNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Console script ``sim_node``: spin a :class:`SimNode`; an invalid parameter exits with status 2."""
-    rclpy.init(args=args)
-    try:
-        node = SimNode()
-    except FuzzyQError as error:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid configuration: {error}")
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        if node.mode == "lockstep":
-            hot_path.spin(node, node.hot)
-        else:
-            rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    """Console script ``sim_node``: spin a :class:`SimNode` (lean path in lockstep); an invalid parameter exits 2."""
+    hot_path.run_node(SimNode, NODE_NAME, args, lean=lambda node: node.mode == "lockstep")
 
 
 if __name__ == "__main__":
