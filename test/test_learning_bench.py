@@ -1,5 +1,7 @@
-"""`fuzzy_q bench learning --quick`: metrics finite; the rank-adaptive learner grows ranks on the real world."""
+"""`fuzzy_q bench learning`: the fuzzy learners of the quick protocol in the real world (always), and the whole
+quick benchmark with its SB3 DQN baseline where the `bench` extra (SB3, CPU torch) is installed."""
 
+import importlib.util
 import math
 
 import pytest
@@ -8,41 +10,51 @@ from fuzzy_q_ros.benchmarks import learning
 
 METRICS = ("success_full", "success_reduced_fixed", "success_reduced_adaptive", "params_full",
            "params_reduced_adaptive", "success_dqn")
+FUZZY = ("full", "reduced_fixed", "reduced_adaptive")
 
 
 @pytest.fixture(scope="module")
-def quick_result():
-    return learning.run(quick=True)
+def fuzzy_quick():
+    return learning.fuzzy_runs(learning.SEEDS[0], learning.QUICK)
 
 
 @pytest.mark.slow
-def test_quick_run_reports_every_metric_finite(quick_result, tmp_path):
-    metrics = quick_result["metrics"]
+def test_quick_fuzzy_runs_learn_in_the_reduced_form(fuzzy_quick):
+    for name in FUZZY:
+        values = fuzzy_quick[name]
+        assert 0.0 <= values["success"] <= 1.0, name
+        assert values["steps"] >= learning.QUICK["budget"], name
+        assert values["curve"] and math.isfinite(values["step_us"]), name
+    assert fuzzy_quick["full"]["params"] == 3**8 * 4 * 5 * 16
+    assert fuzzy_quick["reduced_adaptive"]["params"] < fuzzy_quick["full"]["params"] / 10
+    assert tuple(fuzzy_quick["reduced_fixed"]["ranks"]) == learning.FIXED_RANKS
+
+
+@pytest.mark.slow
+def test_rank_adaptive_learner_grows_ranks_in_the_navigation_world(fuzzy_quick):
+    start = learning.FIXED_RANKS
+    budget = learning.BUDGET_FRACTION * fuzzy_quick["full"]["params"]
+    values = fuzzy_quick["reduced_adaptive"]
+    assert values["growths"], "no rank growth"
+    assert any(rank > first for rank, first in zip(values["ranks"], start, strict=True))
+    assert all(rank >= first for rank, first in zip(values["ranks"], start, strict=True))
+    assert values["params"] <= budget
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
+                    reason="the DQN baseline needs the bench extra (SB3 and CPU torch): `make bench` installs it")
+def test_quick_benchmark_reports_every_metric_finite(tmp_path):
+    result = learning.run(quick=True)
+    metrics = result["metrics"]
     for name in (*METRICS, *learning.TARGETS):
         assert math.isfinite(metrics[name]), name
     for name in METRICS:
         if name.startswith("success"):
             assert 0.0 <= metrics[name] <= 1.0
-    assert metrics["params_full"] == 3**8 * 4 * 5 * 16
-    assert metrics["params_reduced_adaptive"] < metrics["params_full"] / 10
-    runs = quick_result["data"]["runs"]
-    assert set(runs) == {"full", "reduced_fixed", "reduced_adaptive", "dqn"}
+    runs = result["data"]["runs"]
+    assert set(runs) == {*FUZZY, "dqn"}
     for name, per_seed in runs.items():
         assert sorted(per_seed) == [str(seed) for seed in learning.SEEDS], name
-        for values in per_seed.values():
-            assert values["steps"] >= learning.QUICK["budget"]
-            assert values["curve"]
-    paths = learning.plot(quick_result, tmp_path)
+    paths = learning.plot(result, tmp_path)
     assert paths[0].stat().st_size > 10_000
-
-
-@pytest.mark.slow
-def test_rank_adaptive_learner_grows_ranks_in_the_navigation_world(quick_result):
-    start, budget = learning.FIXED_RANKS, learning.BUDGET_FRACTION * quick_result["metrics"]["params_full"]
-    for seed, values in quick_result["data"]["runs"]["reduced_adaptive"].items():
-        assert values["growths"], f"seed {seed}: no rank growth"
-        assert any(rank > first for rank, first in zip(values["ranks"], start, strict=True)), seed
-        assert all(rank >= first for rank, first in zip(values["ranks"], start, strict=True)), seed
-        assert values["params"] <= budget
-    for values in quick_result["data"]["runs"]["reduced_fixed"].values():
-        assert tuple(values["ranks"]) == learning.FIXED_RANKS

@@ -30,6 +30,7 @@ is common to all; ``data.step_us`` per learner and seed, medians in the metrics)
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 import statistics
@@ -38,6 +39,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+
+from fuzzy_q_ros.errors import FuzzyQError
 
 NAME = "learning"
 TARGETS = {
@@ -62,7 +65,7 @@ QUICK = {"budget": 1_500, "initial": 500, "eval_episodes": 10, "window": 20, "cu
 EVAL_EPISODES = FULL["eval_episodes"]
 
 
-def _fuzzy_runs(seed: int, settings: dict) -> dict:
+def fuzzy_runs(seed: int, settings: dict) -> dict:
     """The three fuzzy learners of one seed (module docstring); returns curves, costs, ranks and eval results."""
     from fuzzy_q_ros.fuzzy_q_learning import FuzzyQLearner
     from fuzzy_q_ros.hosvd import hosvd
@@ -194,10 +197,12 @@ def _dqn_run(seed: int, settings: dict) -> dict:
 
 
 def _job(kind: str, seed: int, settings: dict) -> tuple[str, int, dict]:
-    return kind, seed, (_fuzzy_runs if kind == "fuzzy" else _dqn_run)(seed, settings)
+    return kind, seed, (fuzzy_runs if kind == "fuzzy" else _dqn_run)(seed, settings)
 
 
 def run(quick: bool) -> dict:
+    if importlib.util.find_spec("stable_baselines3") is None:
+        raise FuzzyQError("bench learning needs the bench extra (SB3 and CPU torch 2.13): `make bench` installs it")
     settings = dict(QUICK if quick else FULL)
     jobs = [(kind, seed) for seed in SEEDS for kind in ("fuzzy", "dqn")]
     per_seed: dict[str, dict[int, dict]] = {name: {} for name in ("full", "reduced_fixed", "reduced_adaptive", "dqn")}
