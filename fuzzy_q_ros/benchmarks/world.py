@@ -6,7 +6,8 @@ random velocity), resets included: steps per second of blocks of steps, median o
 
 Lockstep: ``sim_node`` in its own process (lockstep mode, K = 16) driven by a minimal command publisher in this
 process that answers each ``/scan`` with a ``/cmd_vel``; beside it a bare rclpy ping-pong between this process and
-an echo process (LaserScan of 16 beams out, Twist back, the same QoS), the ceiling of any lockstep loop over ROS.
+the echo process of :mod:`fuzzy_q_ros.benchmarks._pingpong_node` (the one `bench graph` uses: LaserScan of 16 beams
+out, Twist back, the same QoS), the ceiling of any lockstep loop over ROS.
 The two are timed in alternating blocks in one run, both on a private loopback domain. The driver spins an
 explicit ``SingleThreadedExecutor``; ``data.pingpong_spin_once_per_s`` is the same ping-pong driven with
 ``rclpy.spin_once(node, executor=...)``, which adds and removes the node on every call as ``rclpy.spin_once(node)``
@@ -28,8 +29,6 @@ import numpy as np
 NAME = "world"
 TARGETS = {"steps_per_s_k16": ">= 20000"}
 RAY_COUNTS = (8, 16, 36)
-PING_TOPIC, PONG_TOPIC = "/bench_ping", "/bench_pong"
-PEER_SOURCE = "from fuzzy_q_ros.benchmarks.world import echo_peer; echo_peer()"
 
 
 def world_steps_per_s(num_rays: int, steps: int, blocks: int) -> dict[str, float]:
@@ -54,29 +53,6 @@ def world_steps_per_s(num_rays: int, steps: int, blocks: int) -> dict[str, float
                     resets.append(time.perf_counter() - began)
             rates.append(steps / (time.perf_counter() - start))
     return {"steps_per_s": statistics.median(rates[1:]), "reset_ms": 1e3 * statistics.median(resets)}
-
-
-def echo_peer() -> None:
-    """The ping-pong peer process: answers every LaserScan on ``/bench_ping`` with a Twist on ``/bench_pong``."""
-    import rclpy
-    from geometry_msgs.msg import Twist
-    from rclpy.executors import ExternalShutdownException
-    from sensor_msgs.msg import LaserScan
-
-    from msg_tools.conversions import COMMAND_QOS, STATE_QOS
-
-    rclpy.init()
-    node = rclpy.create_node("bench_echo_peer")
-    publisher = node.create_publisher(Twist, PONG_TOPIC, COMMAND_QOS)
-    reply = Twist()
-    node.create_subscription(LaserScan, PING_TOPIC, lambda _: publisher.publish(reply), STATE_QOS)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
 
 
 class Driver:
@@ -122,6 +98,7 @@ def lockstep_vs_pingpong(count: int, rounds: int) -> dict[str, float]:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import LaserScan
 
+    from fuzzy_q_ros.benchmarks import _pingpong_node as pingpong_peer
     from fuzzy_q_ros.ros_domain import reserve_domain
     from msg_tools import conversions as cv
 
@@ -132,7 +109,8 @@ def lockstep_vs_pingpong(count: int, rounds: int) -> dict[str, float]:
          "-p", "max_speed:=0.01"],
         env=env, stderr=subprocess.DEVNULL,
     )
-    peer = subprocess.Popen([sys.executable, "-c", PEER_SOURCE], env=env, stderr=subprocess.DEVNULL)
+    peer = subprocess.Popen([sys.executable, "-m", "fuzzy_q_ros.benchmarks._pingpong_node"], env=env,
+                            stderr=subprocess.DEVNULL)
     context = rclpy.context.Context()
     rclpy.init(context=context, domain_id=lease.domain_id)
     node = rclpy.create_node("bench_world_driver", context=context)
@@ -149,12 +127,13 @@ def lockstep_vs_pingpong(count: int, rounds: int) -> dict[str, float]:
                           reply_type=LaserScan, reply_topic=cv.SCAN_TOPIC, reply_qos=cv.STATE_SUBSCRIPTION_QOS)
         scan = cv.encode_scan(np.full(16, 2.0), angle_min=-math.pi, angle_increment=math.pi / 8, range_min=0.0,
                               range_max=4.0, stamp_ns=0)
-        pingpong = Driver(node, node.create_publisher(LaserScan, PING_TOPIC, cv.STATE_QOS), scan,
-                          reply_type=Twist, reply_topic=PONG_TOPIC, reply_qos=cv.COMMAND_QOS)
+        pingpong = Driver(node, node.create_publisher(LaserScan, pingpong_peer.SCAN_TOPIC, cv.STATE_QOS), scan,
+                          reply_type=Twist, reply_topic=pingpong_peer.CMD_TOPIC, reply_qos=cv.COMMAND_QOS)
         for publisher, what in ((lockstep.publisher, "sim_node on /cmd_vel"), (pingpong.publisher, "the echo peer")):
             wait_until(lambda p=publisher: p.get_subscription_count() > 0, spin_once, what)
-        wait_until(lambda: node.count_publishers(cv.SCAN_TOPIC) > 0 and node.count_publishers(PONG_TOPIC) > 0,
-                   spin_once, "the /scan and /bench_pong publishers")
+        wait_until(lambda: node.count_publishers(cv.SCAN_TOPIC) > 0
+                   and node.count_publishers(pingpong_peer.CMD_TOPIC) > 0,
+                   spin_once, f"the /scan and {pingpong_peer.CMD_TOPIC} publishers")
         bare = SingleThreadedExecutor(context=context)
 
         def spin_once_readding() -> None:
