@@ -43,8 +43,13 @@ _COLORS = {
 
 def blueprint(modes: int = 0) -> rrb.Blueprint:
     """The views the recording opens on: the 2-D arena, episode return and rolling rates over episodes, and the
-    singular values per mode (latest as bar charts, ``modes`` of them once known, and their history)."""
-    bars = [rrb.BarChartView(origin=f"singular_values/latest/mode{k}", name=f"σ mode {k}") for k in range(modes)]
+    singular values per mode (latest as bar charts, ``modes`` of them once known, in a grid of at most 4 columns
+    so that each keeps a readable title; and their history)."""
+    no_legend = rrb.PlotLegend(visible=False)
+    bars = [
+        rrb.BarChartView(origin=f"singular_values/latest/mode{k}", name=f"σ mode {k}", plot_legend=no_legend)
+        for k in range(modes)
+    ]
     if not bars:
         bars = [rrb.BarChartView(origin="singular_values/latest", name="singular values (latest)")]
     return rrb.Blueprint(
@@ -53,8 +58,9 @@ def blueprint(modes: int = 0) -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="episode/return", name="episode return"),
                 rrb.TimeSeriesView(origin="rates", name="rolling success / collision / timeout"),
-                rrb.Horizontal(*bars),
+                rrb.Grid(*bars, grid_columns=min(len(bars), 4)),
                 rrb.TimeSeriesView(origin="singular_values/history", name="singular values (history)"),
+                row_shares=[1, 1, 2, 1],
             ),
             column_shares=[1, 1],
         ),
