@@ -60,6 +60,9 @@ class MonitorNode(Node):
         self.scans: dict[int, LaserScan] = {}
         self.goals: dict[int, cv.Goal] = {}
         self.pending: cv.Pose2D | None = None
+        self.sim_time_ns = 0
+        """The newest sim-time stamp seen on any stamped topic: the time of messages that carry none (the
+        singular values, a Float64MultiArray), since the learner publishes them at a step of the run."""
         self.hot = hot_path.HotCallbackGroup()
         subscriptions = (
             (DiagnosticArray, cv.EPISODE_TOPIC, self.on_episode, cv.STATE_QOS, None),
@@ -89,6 +92,7 @@ class MonitorNode(Node):
             self.reject(cv.EPISODE_TOPIC, error)
             return
         stamp = cv.stamp_to_ns(msg.header.stamp)
+        self.sim_time_ns = max(self.sim_time_ns, stamp)
         for result in results:
             self.episode = result.episode
             self.recording.log_episode(
@@ -110,7 +114,7 @@ class MonitorNode(Node):
         except FuzzyQError as error:
             self.reject(cv.SINGULAR_VALUES_TOPIC, error)
             return
-        self.recording.log_singular_values(self.get_clock().now().nanoseconds, modes, episode=self.episode)
+        self.recording.log_singular_values(self.sim_time_ns, modes, episode=self.episode)
         self.logged["singular_values"] += 1
 
     def on_reduction(self, msg: DiagnosticArray) -> None:
@@ -119,8 +123,10 @@ class MonitorNode(Node):
         except FuzzyQError as error:
             self.reject(cv.REDUCTION_TOPIC, error)
             return
+        stamp = cv.stamp_to_ns(msg.header.stamp)
+        self.sim_time_ns = max(self.sim_time_ns, stamp)
         self.recording.log_reduction(
-            cv.stamp_to_ns(msg.header.stamp),
+            stamp,
             error_bound=info.error_bound,
             stored_full=info.stored_full,
             stored_reduced=info.stored_reduced,
@@ -176,6 +182,7 @@ class MonitorNode(Node):
         except FuzzyQError as error:
             self.reject(cv.GOAL_TOPIC, error)
             return
+        self.sim_time_ns = max(self.sim_time_ns, goal.stamp_ns)
         remember(self.goals, goal.stamp_ns, goal)
 
     def log_robot(self, pose: cv.Pose2D, scan_msg: LaserScan | None) -> None:

@@ -136,3 +136,22 @@ def test_monitor_records_what_it_is_fed(ros_context: object, tmp_path: Path) -> 
         "/arena/robot/goal_direction",
     }
     assert expected <= entities, expected - entities
+
+
+def test_singular_values_land_on_sim_time(ros_context: object, tmp_path: Path) -> None:
+    from rclpy.parameter import Parameter
+
+    from fuzzy_q_ros.monitor_node import MonitorNode
+
+    node = MonitorNode(context=ros_context, parameter_overrides=[
+        Parameter("recording_path", value=str(tmp_path / "sv.rrd"))])
+    logged = []
+    try:
+        node.recording.log_singular_values = lambda stamp_ns, modes, episode=None: logged.append(stamp_ns)
+        node.on_goal(cv.encode_goal(0.3, 2.0, range_max=11.3, stamp_ns=7 * 10**8))
+        node.on_singular_values(cv.encode_singular_values([np.array([3.0, 1.0])]))
+        node.on_episode(cv.encode_episodes([cv.EpisodeResult(4, "goal", 0.5, 20, 0.5, 0.25, 0.25, 0.1, 80)], 9 * 10**8))
+        node.on_singular_values(cv.encode_singular_values([np.array([2.0, 1.0])]))
+    finally:
+        node.destroy_node()
+    assert logged == [7 * 10**8, 9 * 10**8], "singular values must carry the newest sim-time stamp, not wall time"
