@@ -214,7 +214,7 @@ class Recording:
         log = self.stream.log
         log("arena/robot", rr.Points2D([[x, y]], radii=self.robot_radius, colors=_COLORS["robot"]))
         tip = [x + 1.5 * self.robot_radius * math.cos(yaw), y + 1.5 * self.robot_radius * math.sin(yaw)]
-        log("arena/robot/heading", rr.LineStrips2D([[[x, y], tip]], colors=(255, 255, 255), radii=0.02))
+        log("arena/robot/heading", rr.LineStrips2D([[[x, y], tip]], colors=(20, 20, 20), radii=0.02))
         if len(self.trail) > 1:
             points = np.array([point[1:] for point in self.trail])
             log("arena/trail", rr.LineStrips2D([points], colors=_COLORS["trail"], radii=0.02))
