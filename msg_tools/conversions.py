@@ -15,6 +15,7 @@ something.
 from __future__ import annotations
 
 import array
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -133,8 +134,17 @@ class Scan(NamedTuple):
 
     @property
     def angles(self) -> np.ndarray:
-        """(K,) beam angles in rad, robot frame."""
-        return self.angle_min + self.angle_increment * np.arange(len(self.ranges))
+        """(K,) beam angles in rad, robot frame (read-only, shared by the scans of one geometry)."""
+        return beam_angles(self.angle_min, self.angle_increment, len(self.ranges))
+
+
+@functools.lru_cache(maxsize=16)
+def beam_angles(angle_min: float, angle_increment: float, beams: int) -> np.ndarray:
+    """(beams,) read-only angles ``angle_min + i * angle_increment`` (rad), cached per geometry (every scan of a
+    sensor has the same one, so the learner does not rebuild them every step)."""
+    angles = angle_min + angle_increment * np.arange(beams)
+    angles.flags.writeable = False
+    return angles
 
 
 def ring_angles(beams: int) -> tuple[float, float]:
