@@ -30,61 +30,50 @@ REPLY_TIMEOUT_S = 1.0
 def pingpong(roundtrips: int, log_dir: Path) -> float:
     """Round trips per second of LaserScan out, Twist back, between this process and a peer process."""
     import numpy as np
-    import rclpy
     from geometry_msgs.msg import Twist
-    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import LaserScan
 
     from fuzzy_q_ros.benchmarks._pingpong_node import CMD_TOPIC, SCAN_TOPIC
     from fuzzy_q_ros.launcher import Graph, NodeSpec
-    from fuzzy_q_ros.ros_domain import reserve_domain
     from msg_tools import conversions as cv
+    from msg_tools.private_node import private_node
 
-    lease = reserve_domain()
-    context = rclpy.context.Context()
-    rclpy.init(context=context, domain_id=lease.domain_id)
-    node = rclpy.create_node("bench_pingpong_driver", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    replies = [0]
-    node.create_subscription(Twist, CMD_TOPIC, lambda _msg: replies.__setitem__(0, replies[0] + 1), cv.COMMAND_QOS)
-    publisher = node.create_publisher(LaserScan, SCAN_TOPIC, cv.STATE_QOS)
-    angle_min, increment = cv.ring_angles(16)
-    scan = cv.encode_scan(np.full(16, 2.0), angle_min=angle_min, angle_increment=increment, range_min=0.0,
-                          range_max=4.0, stamp_ns=0)
-    graph = Graph([NodeSpec("pingpong_peer", PEER_MODULE)], log_dir, lease.env())
+    with private_node("bench_pingpong_driver") as (lease, node, executor):
+        replies = [0]
+        node.create_subscription(Twist, CMD_TOPIC, lambda _msg: replies.__setitem__(0, replies[0] + 1), cv.COMMAND_QOS)
+        publisher = node.create_publisher(LaserScan, SCAN_TOPIC, cv.STATE_QOS)
+        angle_min, increment = cv.ring_angles(16)
+        scan = cv.encode_scan(np.full(16, 2.0), angle_min=angle_min, angle_increment=increment, range_min=0.0,
+                              range_max=4.0, stamp_ns=0)
+        graph = Graph([NodeSpec("pingpong_peer", PEER_MODULE)], log_dir, lease.env())
 
-    def roundtrip(deadline: float) -> bool:
-        expected = replies[0] + 1
-        publisher.publish(scan)
-        while replies[0] < expected:
-            executor.spin_once(timeout_sec=REPLY_TIMEOUT_S)
-            if time.monotonic() > deadline:
-                return False
-        return True
+        def roundtrip(deadline: float) -> bool:
+            expected = replies[0] + 1
+            publisher.publish(scan)
+            while replies[0] < expected:
+                executor.spin_once(timeout_sec=REPLY_TIMEOUT_S)
+                if time.monotonic() > deadline:
+                    return False
+            return True
 
-    try:
-        graph.start()
-        warm = 0
-        give_up = time.monotonic() + 60.0
-        while warm < WARMUP_ROUNDTRIPS:
-            graph.check()
-            if time.monotonic() > give_up:
-                raise RuntimeError("the ping-pong peer never answered within 60 s")
-            warm += roundtrip(time.monotonic() + REPLY_TIMEOUT_S)
-        start = time.perf_counter()
-        for _ in range(roundtrips):
-            if not roundtrip(time.monotonic() + 10.0):
-                raise RuntimeError("a ping-pong reply was lost after the warm-up")
-        seconds = time.perf_counter() - start
-        graph.stop_checked()
-    finally:
-        graph.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        lease.release()
-    return roundtrips / seconds
+        try:
+            graph.start()
+            warm = 0
+            give_up = time.monotonic() + 60.0
+            while warm < WARMUP_ROUNDTRIPS:
+                graph.check()
+                if time.monotonic() > give_up:
+                    raise RuntimeError("the ping-pong peer never answered within 60 s")
+                warm += roundtrip(time.monotonic() + REPLY_TIMEOUT_S)
+            start = time.perf_counter()
+            for _ in range(roundtrips):
+                if not roundtrip(time.monotonic() + 10.0):
+                    raise RuntimeError("a ping-pong reply was lost after the warm-up")
+            seconds = time.perf_counter() - start
+            graph.stop_checked()
+        finally:
+            graph.stop()
+        return roundtrips / seconds
 
 
 def train_graph(steps: int, out: Path) -> dict[str, float]:

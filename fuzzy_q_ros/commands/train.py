@@ -175,68 +175,57 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
               progress: Callable[[RunRecord], None] | None = None) -> tuple[RunRecord, float]:
     """Run the graph until the learner reports its budget and the counters settle; returns the record and the
     wall time (s). A node that dies, or a graph that makes no progress for :data:`STALL_TIMEOUT_S`, raises."""
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.executors import SingleThreadedExecutor
 
     from fuzzy_q_ros.launcher import Graph, NodeSpec
-    from fuzzy_q_ros.ros_domain import reserve_domain
     from msg_tools import conversions as cv
+    from msg_tools.private_node import private_node
 
     specs = [NodeSpec.of(name, **overrides) for name, overrides in parameters.items()]
-    lease = reserve_domain()
-    context = rclpy.context.Context()
-    rclpy.init(context=context, domain_id=lease.domain_id)
-    node = rclpy.create_node("fuzzy_q_train", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    record = RunRecord()
-    began = time.monotonic()
+    with private_node("fuzzy_q_train") as (lease, node, executor):
+        record = RunRecord()
+        began = time.monotonic()
 
-    def on_episode(msg: DiagnosticArray) -> None:
-        for result in cv.decode_episodes(msg):
-            record.on_episode(result, time.monotonic() - began)
+        def on_episode(msg: DiagnosticArray) -> None:
+            for result in cv.decode_episodes(msg):
+                record.on_episode(result, time.monotonic() - began)
 
-    def on_diagnostics(msg: DiagnosticArray) -> None:
-        for name, counters in cv.decode_counters(msg).items():
-            record.on_counters(name, counters)
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for name, counters in cv.decode_counters(msg).items():
+                record.on_counters(name, counters)
 
-    node.create_subscription(DiagnosticArray, cv.EPISODE_TOPIC, on_episode, cv.STATE_QOS)
-    node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, on_diagnostics, cv.DIAGNOSTICS_QOS)
-    graph = Graph(specs, out, {**lease.env(), "PYTHONUNBUFFERED": "1"})
-    shown = began
-    try:
-        for name in [name for name in START_ORDER if name in parameters][:-1]:
-            graph.start([name])
-            while name not in record.received:
+        node.create_subscription(DiagnosticArray, cv.EPISODE_TOPIC, on_episode, cv.STATE_QOS)
+        node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, on_diagnostics, cv.DIAGNOSTICS_QOS)
+        graph = Graph(specs, out, {**lease.env(), "PYTHONUNBUFFERED": "1"})
+        shown = began
+        try:
+            for name in [name for name in START_ORDER if name in parameters][:-1]:
+                graph.start([name])
+                while name not in record.received:
+                    executor.spin_once(timeout_sec=0.05)
+                    graph.check()
+                    if time.monotonic() - began > STALL_TIMEOUT_S:
+                        raise FuzzyQError(f"{name} did not report on /diagnostics within {STALL_TIMEOUT_S:.0f} s; see "
+                                          f"{out / (name + '.log')}")
+            graph.start()
+            while not record.done():
                 executor.spin_once(timeout_sec=0.05)
                 graph.check()
-                if time.monotonic() - began > STALL_TIMEOUT_S:
-                    raise FuzzyQError(f"{name} did not report on /diagnostics within {STALL_TIMEOUT_S:.0f} s; see "
-                                      f"{out / (name + '.log')}")
-        graph.start()
-        while not record.done():
-            executor.spin_once(timeout_sec=0.05)
-            graph.check()
-            if record.cpu_first is None and record.episodes:
-                record.cpu_first = (record.episodes[0]["global_step"], graph.cpu_seconds())
-            now = time.monotonic()
-            if now - record.last_change > STALL_TIMEOUT_S:
-                raise FuzzyQError(f"the graph made no progress for {STALL_TIMEOUT_S:.0f} s (counters: "
-                                  f"{json.dumps(record.counters)}); see the node logs in {out}")
-            if progress is not None and now - shown >= PROGRESS_PERIOD_S:
-                shown = now
-                progress(record)
-        seconds = time.monotonic() - began
-        record.cpu_done = (record.counters["learner_node"].get("global_step", 0), graph.cpu_seconds())
-        graph.stop_checked()
-    finally:
-        graph.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        lease.release()
-    return record, seconds
+                if record.cpu_first is None and record.episodes:
+                    record.cpu_first = (record.episodes[0]["global_step"], graph.cpu_seconds())
+                now = time.monotonic()
+                if now - record.last_change > STALL_TIMEOUT_S:
+                    raise FuzzyQError(f"the graph made no progress for {STALL_TIMEOUT_S:.0f} s (counters: "
+                                      f"{json.dumps(record.counters)}); see the node logs in {out}")
+                if progress is not None and now - shown >= PROGRESS_PERIOD_S:
+                    shown = now
+                    progress(record)
+            seconds = time.monotonic() - began
+            record.cpu_done = (record.counters["learner_node"].get("global_step", 0), graph.cpu_seconds())
+            graph.stop_checked()
+        finally:
+            graph.stop()
+        return record, seconds
 
 
 class ProgressLine:
