@@ -52,48 +52,24 @@ STEP_STATUS_NAME = "sim_node/step"
 EPISODE_STATUS_NAME = "learner_node/episode"
 REDUCTION_STATUS_NAME = "learner_node/reduction"
 
-STATE_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+def reliable_qos(depth: int, durability: DurabilityPolicy) -> QoSProfile:
+    """A RELIABLE, KEEP_LAST ``depth`` profile with ``durability``: every topic of the contract is one."""
+    return QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      durability=durability)
+
+
+STATE_QOS = reliable_qos(10, DurabilityPolicy.TRANSIENT_LOCAL)
 """State topics (/scan, /goal, /fuzzy_q/step, /episode, /singular_values, /reduction, /pose): publishers, and
 subscribers that want the latest samples on joining."""
-STATE_SUBSCRIPTION_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    durability=DurabilityPolicy.VOLATILE,
-)
+STATE_SUBSCRIPTION_QOS = reliable_qos(10, DurabilityPolicy.VOLATILE)
 """State topics, subscribers that want only samples published after they joined."""
-COMMAND_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    durability=DurabilityPolicy.VOLATILE,
-)
+COMMAND_QOS = reliable_qos(10, DurabilityPolicy.VOLATILE)
 """/cmd_vel: compatible with teleop tools."""
-CLOCK_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    durability=DurabilityPolicy.VOLATILE,
-)
+CLOCK_QOS = reliable_qos(1, DurabilityPolicy.VOLATILE)
 """/clock publisher: serves rclpy's BEST_EFFORT TimeSource and reliable subscribers alike."""
-ARENA_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+ARENA_QOS = reliable_qos(1, DurabilityPolicy.TRANSIENT_LOCAL)
 """/fuzzy_q/arena: the latest episode's scene, latched for late subscribers."""
-DIAGNOSTICS_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    durability=DurabilityPolicy.VOLATILE,
-)
+DIAGNOSTICS_QOS = reliable_qos(10, DurabilityPolicy.VOLATILE)
 """/diagnostics: each node's counters at 1 Hz."""
 
 OUTCOMES = ("reset", "running", "goal", "collision", "timeout")
