@@ -30,6 +30,8 @@ from rclpy.signals import SignalHandlerGuardCondition
 from fuzzy_q_ros.errors import FuzzyQError
 
 HOUSEKEEPING_PERIOD_S = 0.1
+SIGNAL_THREAD_TIMEOUT_S = 1.0
+SIGNAL_THREAD_POLL_S = 0.001
 
 
 class HotCallbackGroup(ReentrantCallbackGroup):
@@ -61,6 +63,20 @@ def run_ready(executor: SingleThreadedExecutor) -> None:
         handler()
         if handler.exception() is not None:
             raise handler.exception()
+
+
+def await_signal_thread(context: object, timeout: float = SIGNAL_THREAD_TIMEOUT_S) -> None:
+    """After a Ctrl-C, wait (at most ``timeout`` s) until rclpy's signal thread has shut ``context`` down.
+
+    rclpy's C handler only wakes a thread that then triggers every registered signal guard condition (reading the
+    list without a lock) and then shuts the contexts down; Python raises KeyboardInterrupt on its own, possibly
+    before that thread has run. Destroying the guard conditions then, as :func:`spin`'s cleanup does, lets the
+    late thread trigger freed ones: a segfault seen here at shutdown. A context that is no longer ok means the
+    thread is past the triggering.
+    """
+    deadline = time.monotonic() + timeout
+    while context.ok() and time.monotonic() < deadline:
+        time.sleep(SIGNAL_THREAD_POLL_S)
 
 
 def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSEKEEPING_PERIOD_S) -> None:
@@ -118,6 +134,9 @@ def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSE
                     or wait_set.get_ready_entities("timer") or wait_set.get_ready_entities("service")
                     or wait_set.get_ready_entities("client")):
                 next_housekeeping = 0
+    except KeyboardInterrupt:
+        await_signal_thread(context)
+        raise
     finally:
         group.claimed = False
         sigint.destroy()
