@@ -2,11 +2,13 @@
 
 Subscribes to the learner's results (``/fuzzy_q/episode``, ``/fuzzy_q/singular_values``, ``/fuzzy_q/reduction``)
 and the world state (``/fuzzy_q/pose`` and ``/fuzzy_q/scan_sampled``, which the sim publishes only every
-``pose_every_n_steps`` steps and at episode ends, ``/goal``, ``/fuzzy_q/arena``) and hands plain data to
-:class:`fuzzy_q_ros.recording.Recording`. It never slows the learner: it does not read the full-rate ``/scan``, its
+``pose_every_n_steps`` steps and at episode ends, and ``/fuzzy_q/arena`` at every reset) and hands plain data to
+:class:`fuzzy_q_ros.recording.Recording`. It never slows the learner: it reads no full-rate topic (not ``/scan``,
+not ``/goal``: the line towards the goal is drawn from the pose and the goal position of the episode's arena), its
 subscriptions are KEEP_LAST (a reliable writer drops the oldest sample instead of waiting for a slow reader), the
-full-rate ``/goal`` and the sampled state are taken on :mod:`msg_tools.hot_path`'s lean path, the arena view is
-drawn only every ``arena_every_n_steps`` poses, and rerun batches and writes on its own thread. A malformed message
+arena and the sampled state are taken on :mod:`msg_tools.hot_path`'s lean path (the arena first, so that the poses
+of a new episode find its goal), the arena view is drawn only every
+``arena_every_n_steps`` poses, and rerun batches and writes on its own thread. A malformed message
 is counted per reason, logged (throttled) and skipped; the counters go to ``/diagnostics`` at 1 Hz.
 """
 
@@ -27,7 +29,8 @@ from msg_tools import conversions as cv
 from msg_tools import hot_path
 
 RECENT = 64
-"""Scans and goals kept by stamp for the poses still to come (messages of one step arrive on separate topics)."""
+"""Sampled scans (and arena goals) kept by stamp for the poses still to come (messages of one step arrive on
+separate topics)."""
 
 
 def remember(recent: dict, stamp_ns: int, item: object) -> None:
@@ -58,7 +61,8 @@ class MonitorNode(Node):
         self.episode: int | None = None
         self.poses = 0
         self.scans: dict[int, LaserScan] = {}
-        self.goals: dict[int, cv.Goal] = {}
+        self.goals: dict[int, tuple[float, float]] = {}
+        """The goal position of each episode's arena, keyed by the reset stamp."""
         self.pending: cv.Pose2D | None = None
         self.sim_time_ns = 0
         """The newest sim-time stamp seen on any stamped topic: the time of messages that carry none (the
@@ -68,8 +72,7 @@ class MonitorNode(Node):
             (DiagnosticArray, cv.EPISODE_TOPIC, self.on_episode, cv.STATE_QOS, None),
             (Float64MultiArray, cv.SINGULAR_VALUES_TOPIC, self.on_singular_values, cv.STATE_QOS, None),
             (DiagnosticArray, cv.REDUCTION_TOPIC, self.on_reduction, cv.STATE_QOS, None),
-            (MarkerArray, cv.ARENA_TOPIC, self.on_arena, cv.ARENA_QOS, None),
-            (LaserScan, cv.GOAL_TOPIC, self.on_goal, cv.STATE_SUBSCRIPTION_QOS, self.hot),
+            (MarkerArray, cv.ARENA_TOPIC, self.on_arena, cv.ARENA_QOS, self.hot),
             (PoseStamped, cv.POSE_TOPIC, self.on_pose, cv.STATE_SUBSCRIPTION_QOS, self.hot),
             (LaserScan, cv.SCAN_SAMPLED_TOPIC, self.on_scan, cv.STATE_SUBSCRIPTION_QOS, self.hot),
         )
@@ -141,6 +144,8 @@ class MonitorNode(Node):
             self.reject(cv.ARENA_TOPIC, error)
             return
         stamp = cv.stamp_to_ns(msg.markers[0].header.stamp)
+        self.sim_time_ns = max(self.sim_time_ns, stamp)
+        remember(self.goals, stamp, (float(arena.goal[0]), float(arena.goal[1])))
         self.recording.log_arena(
             stamp,
             cylinders=arena.cylinders,
@@ -158,6 +163,7 @@ class MonitorNode(Node):
             self.reject(cv.POSE_TOPIC, error)
             return
         self.poses += 1
+        self.sim_time_ns = max(self.sim_time_ns, pose.stamp_ns)
         self.recording.add_trail_point(pose.stamp_ns, pose.x, pose.y)
         if (self.poses - 1) % self.every_n:
             return
@@ -176,15 +182,6 @@ class MonitorNode(Node):
             pose, self.pending = self.pending, None
             self.log_robot(pose, msg if stamp == pose.stamp_ns else None)
 
-    def on_goal(self, msg: LaserScan) -> None:
-        try:
-            goal = cv.decode_goal(msg)
-        except FuzzyQError as error:
-            self.reject(cv.GOAL_TOPIC, error)
-            return
-        self.sim_time_ns = max(self.sim_time_ns, goal.stamp_ns)
-        remember(self.goals, goal.stamp_ns, goal)
-
     def log_robot(self, pose: cv.Pose2D, scan_msg: LaserScan | None) -> None:
         """Draw the robot at ``pose`` with the rays of the scan of the same stamp (if one is at hand and valid)."""
         self.pending = None
@@ -196,10 +193,15 @@ class MonitorNode(Node):
                 self.reject(cv.SCAN_SAMPLED_TOPIC, error)
             else:
                 rays = {"angles": scan.angles, "ranges": scan.ranges, "valid": scan.valid}
-        goal = self.goals.get(pose.stamp_ns)
-        bearing = goal.bearing if goal is not None else None
-        self.recording.log_robot(pose.stamp_ns, x=pose.x, y=pose.y, yaw=pose.yaw, goal_bearing=bearing, **rays)
+        self.recording.log_robot(pose.stamp_ns, x=pose.x, y=pose.y, yaw=pose.yaw, goal=self.goal_at(pose.stamp_ns),
+                                 **rays)
         self.logged["robot_frames"] += 1
+
+    def goal_at(self, stamp_ns: int) -> tuple[float, float] | None:
+        """The goal of the episode a step belongs to: that of the newest arena not newer than the step (None
+        before the first arena, or when the step's arena has not arrived yet and is the first one)."""
+        resets = [reset for reset in self.goals if reset <= stamp_ns]
+        return self.goals[max(resets)] if resets else None
 
     def publish_diagnostics(self) -> None:
         counters = {f"rejected {topic}": count for topic, count in sorted(self.rejected.items())}

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,8 @@ import rerun.blueprint as rrb
 from fuzzy_q_ros.errors import FuzzyQError
 
 APPLICATION_ID = "fuzzy_q_ros"
+GOAL_DIRECTION_LENGTH = 0.6
+"""Length (m) of the line from the robot towards the goal (shorter when the goal is nearer)."""
 SIM_TIME = "sim_time"
 EPISODE = "episode"
 _CIRCLE = np.stack([np.cos(np.linspace(0, 2 * np.pi, 33)), np.sin(np.linspace(0, 2 * np.pi, 33))], axis=1)
@@ -38,7 +41,36 @@ _COLORS = {
     "trail": (40, 110, 230, 140),
     "hit": (230, 80, 40),
     "miss": (200, 200, 200, 90),
+    "heading": (20, 20, 20),
 }
+_RGBA = {name: np.array([color + (255,) * (4 - len(color))], dtype=np.uint8) for name, color in _COLORS.items()}
+"""The colours as (1, 4) RGBA rows, to tile into columns."""
+FRAME_BATCH = 32
+"""Robot frames buffered before they are sent (at the default decimation, one chunk per 320 steps)."""
+
+
+@dataclass
+class _Frame:
+    """One robot frame waiting to be sent: its stamp, position (2,) and the line strips ((p, 2) arrays) of each
+    entity at that step (an empty list: none)."""
+
+    stamp_ns: int
+    position: list[float]
+    heading: list[np.ndarray]
+    trail: list[np.ndarray] = field(default_factory=list)
+    rays: list[np.ndarray] = field(default_factory=list)
+    ray_colors: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=np.uint8))
+    goal_direction: list[np.ndarray] = field(default_factory=list)
+
+
+def strip_columns(rows: list[list[np.ndarray]], radius: float, colors: np.ndarray) -> rr.ComponentColumnList:
+    """Line strips per row (each row a list of (p, 2) strips, possibly empty) as LineStrips2D columns partitioned
+    by row; ``colors`` one (1, 4) RGBA row for every strip, or (total strips, 4)."""
+    strips = [strip for row in rows for strip in row]
+    if len(colors) != len(strips):
+        colors = np.tile(colors, (len(strips), 1))
+    return rr.LineStrips2D.columns(strips=strips, radii=np.full(len(strips), radius), colors=colors).partition(
+        [len(row) for row in rows])
 
 
 def blueprint(modes: int = 0) -> rrb.Blueprint:
@@ -121,6 +153,7 @@ class Recording:
             rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=server.uri)
         self.modes = 0
         self.trail: list[tuple[int, float, float]] = []
+        self._frames: list[_Frame] = []
 
     def _time(self, stamp_ns: int, episode: int | None = None) -> None:
         self.stream.set_time(SIM_TIME, duration=np.timedelta64(int(stamp_ns), "ns"))
@@ -205,31 +238,56 @@ class Recording:
         angles: np.ndarray | None = None,
         ranges: np.ndarray | None = None,
         valid: np.ndarray | None = None,
-        goal_bearing: float | None = None,
+        goal: tuple[float, float] | None = None,
     ) -> None:
         """The robot pose (world frame), the trail since the episode's reset, the rays when given (robot-frame
-        ``angles`` (K,) rad, decoded ``ranges`` (K,) m, ``valid`` (K,) bool: a return, drawn red) and the goal
-        direction when given (robot-frame bearing, rad)."""
-        self._time(stamp_ns)
-        log = self.stream.log
-        log("arena/robot", rr.Points2D([[x, y]], radii=self.robot_radius, colors=_COLORS["robot"]))
+        ``angles`` (K,) rad, decoded ``ranges`` (K,) m, ``valid`` (K,) bool: a return, drawn red) and the direction
+        to the goal when its position is given (world frame, m; a line of at most 0.6 m).
+
+        Frames are buffered and sent as columns, one ``send_columns`` per entity for :data:`FRAME_BATCH` frames
+        (several times cheaper than one ``log`` per entity and frame); :meth:`flush` and :meth:`close` send what
+        is buffered. A frame without rays or goal shows none at its step."""
         tip = [x + 1.5 * self.robot_radius * math.cos(yaw), y + 1.5 * self.robot_radius * math.sin(yaw)]
-        log("arena/robot/heading", rr.LineStrips2D([[[x, y], tip]], colors=(20, 20, 20), radii=0.02))
+        frame = _Frame(int(stamp_ns), [x, y], [np.array([[x, y], tip])])
         if len(self.trail) > 1:
-            points = np.array([point[1:] for point in self.trail])
-            log("arena/trail", rr.LineStrips2D([points], colors=_COLORS["trail"], radii=0.02))
+            frame.trail.append(np.array([point[1:] for point in self.trail]))
         if angles is not None and ranges is not None and valid is not None:
-            colors = np.where(valid[:, None], np.array([_COLORS["hit"] + (255,)]), np.array([_COLORS["miss"]]))
-            log("arena/rays", rr.LineStrips2D(ray_segments(x, y, yaw, angles, ranges), colors=colors, radii=0.01))
-        if goal_bearing is not None:
-            tip = [x + 0.6 * math.cos(yaw + goal_bearing), y + 0.6 * math.sin(yaw + goal_bearing)]
-            log("arena/robot/goal_direction", rr.LineStrips2D([[[x, y], tip]], colors=_COLORS["goal"], radii=0.02))
+            frame.rays = list(ray_segments(x, y, yaw, angles, ranges))
+            frame.ray_colors = np.where(valid[:, None], _RGBA["hit"], _RGBA["miss"])
+        if goal is not None:
+            dx, dy = goal[0] - x, goal[1] - y
+            scale = min(1.0, GOAL_DIRECTION_LENGTH / max(math.hypot(dx, dy), 1e-9))
+            frame.goal_direction.append(np.array([[x, y], [x + scale * dx, y + scale * dy]]))
+        self._frames.append(frame)
+        if len(self._frames) >= FRAME_BATCH:
+            self._send_frames()
+
+    def _send_frames(self) -> None:
+        """The buffered robot frames as one chunk of columns per entity."""
+        frames, self._frames = self._frames, []
+        if not frames:
+            return
+        times = [rr.TimeColumn(SIM_TIME, duration=np.array([f.stamp_ns for f in frames], dtype="timedelta64[ns]"))]
+        n = len(frames)
+        columns = {
+            "arena/robot": rr.Points2D.columns(positions=[f.position for f in frames],
+                                               radii=np.full(n, self.robot_radius),
+                                               colors=np.tile(_RGBA["robot"], (n, 1))),
+            "arena/robot/heading": strip_columns([f.heading for f in frames], 0.02, _RGBA["heading"]),
+            "arena/trail": strip_columns([f.trail for f in frames], 0.02, _RGBA["trail"]),
+            "arena/robot/goal_direction": strip_columns([f.goal_direction for f in frames], 0.02, _RGBA["goal"]),
+            "arena/rays": strip_columns([f.rays for f in frames], 0.01,
+                                        np.concatenate([f.ray_colors for f in frames] + [_RGBA["hit"][:0]])),
+        }
+        for path, column in columns.items():
+            rr.send_columns(path, indexes=times, columns=column, recording=self.stream)
 
     def flush(self) -> None:
-        """Write everything logged so far to the sinks (blocking)."""
+        """Send the buffered robot frames and write everything logged so far to the sinks (blocking)."""
+        self._send_frames()
         self.stream.flush()
 
     def close(self) -> None:
         """Flush and close the sinks (the ``.rrd`` gets its footer)."""
-        self.stream.flush()
+        self.flush()
         self.stream.disconnect()

@@ -51,7 +51,9 @@ def test_monitor_records_what_it_is_fed(ros_context: object, tmp_path: Path) -> 
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         status = cv.decode_counters(msg).get("monitor_node", {})
-        if status.get("logged robot_frames") == STEPS // 3 and not counters.done():
+        settled = (status.get("logged episodes") == 3 and status.get("logged reductions") == 1
+                   and status.get("rejected /fuzzy_q/pose") == 1 and status.get("logged robot_frames", 0) >= 1)
+        if settled and not counters.done():
             counters.set_result(status)
 
     try:
@@ -60,7 +62,6 @@ def test_monitor_records_what_it_is_fed(ros_context: object, tmp_path: Path) -> 
             "arena": node.create_publisher(MarkerArray, cv.ARENA_TOPIC, cv.ARENA_QOS),
             "pose": node.create_publisher(PoseStamped, cv.POSE_TOPIC, cv.STATE_QOS),
             "scan": node.create_publisher(LaserScan, cv.SCAN_SAMPLED_TOPIC, cv.STATE_QOS),
-            "goal": node.create_publisher(LaserScan, cv.GOAL_TOPIC, cv.STATE_QOS),
             "episode": node.create_publisher(DiagnosticArray, cv.EPISODE_TOPIC, cv.STATE_QOS),
             "sv": node.create_publisher(Float64MultiArray, cv.SINGULAR_VALUES_TOPIC, cv.STATE_QOS),
             "reduction": node.create_publisher(DiagnosticArray, cv.REDUCTION_TOPIC, cv.STATE_QOS),
@@ -96,9 +97,10 @@ def test_monitor_records_what_it_is_fed(ros_context: object, tmp_path: Path) -> 
                     stamp_ns=stamp,
                 )
             )
-            pubs["goal"].publish(cv.encode_goal(0.3, 2.0, range_max=11.3, stamp_ns=stamp))
             pubs["pose"].publish(cv.encode_pose(0.1 * step, 0.0, 0.0, stamp))
-        pubs["goal"].publish(LaserScan())
+        malformed = cv.encode_pose(0.0, 0.0, 0.0, STEPS * 100_000_000)
+        malformed.pose.position.x = float("nan")
+        pubs["pose"].publish(malformed)
         pubs["sv"].publish(Float64MultiArray(data=[1.0, 2.0]))
         for episode in range(3):
             result = cv.EpisodeResult(episode, "goal", 0.5, 20, 0.5, 0.25, 0.25, 0.1, 20 * episode)
@@ -108,7 +110,7 @@ def test_monitor_records_what_it_is_fed(ros_context: object, tmp_path: Path) -> 
         executor.spin_until_future_complete(counters, timeout_sec=30.0)
         assert counters.done(), "monitor_node never reported the expected counters on /diagnostics"
         status = counters.result()
-        assert status["rejected /goal"] == 1
+        assert status["rejected /fuzzy_q/pose"] == 1
         assert status["rejected /fuzzy_q/singular_values"] == 1
         assert monitor.poll() is None, "monitor_node died on malformed input"
     finally:
@@ -148,10 +150,32 @@ def test_singular_values_land_on_sim_time(ros_context: object, tmp_path: Path) -
     logged = []
     try:
         node.recording.log_singular_values = lambda stamp_ns, modes, episode=None: logged.append(stamp_ns)
-        node.on_goal(cv.encode_goal(0.3, 2.0, range_max=11.3, stamp_ns=7 * 10**8))
+        node.on_pose(cv.encode_pose(1.0, 2.0, 0.0, 7 * 10**8))
         node.on_singular_values(cv.encode_singular_values([np.array([3.0, 1.0])]))
         node.on_episode(cv.encode_episodes([cv.EpisodeResult(4, "goal", 0.5, 20, 0.5, 0.25, 0.25, 0.1, 80)], 9 * 10**8))
         node.on_singular_values(cv.encode_singular_values([np.array([2.0, 1.0])]))
     finally:
         node.destroy_node()
     assert logged == [7 * 10**8, 9 * 10**8], "singular values must carry the newest sim-time stamp, not wall time"
+
+
+def test_the_goal_direction_points_at_the_goal_of_the_steps_episode(ros_context: object, tmp_path: Path) -> None:
+    from rclpy.parameter import Parameter
+
+    from fuzzy_q_ros.monitor_node import MonitorNode
+
+    node = MonitorNode(context=ros_context, parameter_overrides=[
+        Parameter("recording_path", value=str(tmp_path / "goal.rrd")), Parameter("arena_every_n_steps", value=1)])
+    drawn = []
+    try:
+        node.recording.log_robot = lambda stamp_ns, goal=None, **_: drawn.append((stamp_ns, goal))
+        walls = np.array([[0.0, 4.0, 4.0, 0.05, 0.0]])
+        for reset_ns, goal in ((0, (3.0, 3.0)), (10**9, (-2.0, 1.0))):
+            node.on_arena(cv.encode_arena(cv.Arena(np.zeros((0, 3)), np.zeros((0, 5)), walls, np.array(goal), 0.3,
+                                                   0.5), reset_ns))
+        for stamp_ns in (5 * 10**8, 10**9, 2 * 10**9):
+            node.on_pose(cv.encode_pose(0.0, 0.0, 0.0, stamp_ns))
+            node.log_robot(node.pending, None)
+    finally:
+        node.destroy_node()
+    assert drawn == [(5 * 10**8, (3.0, 3.0)), (10**9, (-2.0, 1.0)), (2 * 10**9, (-2.0, 1.0))]

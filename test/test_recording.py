@@ -50,7 +50,7 @@ def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_p
             angles=angles,
             ranges=np.full(16, 2.0),
             valid=np.arange(16) % 2 == 0,
-            goal_bearing=0.5,
+            goal=(3.0, 3.0),
         )
     for episode in range(7):
         recording.log_episode(
@@ -75,8 +75,8 @@ def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_p
     assert rows["/reduction/error_bound"] == 1
     for entity in ("/arena/walls", "/arena/obstacles/cylinders", "/arena/obstacles/boxes", "/arena/goal"):
         assert rows[entity] == 1, entity
-    assert rows["/arena/robot"] == rows["/arena/rays"] == 5
-    assert rows["/arena/trail"] == 4
+    assert rows["/arena/robot"] == rows["/arena/rays"] == rows["/arena/robot/goal_direction"] == 5
+    assert rows["/arena/trail"] == 5, "one row per frame (the first one empty: one point is no trail yet)"
 
 
 def test_ray_segments_point_along_the_rotated_beams() -> None:
