@@ -7,9 +7,10 @@ and the world state (``/fuzzy_q/pose`` and ``/fuzzy_q/scan_sampled``, which the 
 not ``/goal``: the line towards the goal is drawn from the pose and the goal position of the episode's arena), its
 subscriptions are KEEP_LAST (a reliable writer drops the oldest sample instead of waiting for a slow reader), the
 arena and the sampled state are taken on :mod:`msg_tools.hot_path`'s lean path (the arena first, so that the poses
-of a new episode find its goal), the arena view is drawn only every
-``arena_every_n_steps`` poses, and rerun batches and writes on its own thread. A malformed message
-is counted per reason, logged (throttled) and skipped; the counters go to ``/diagnostics`` at 1 Hz.
+of a new episode find its goal), the arena view is drawn only every ``arena_every_n_steps`` poses, robot frames,
+scenes and episodes are buffered and sent to rerun as columns (at least once a second), and rerun batches and
+writes on its own thread. A malformed message is counted per reason, logged (throttled) and skipped; the counters
+go to ``/diagnostics`` at 1 Hz.
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ class MonitorNode(Node):
         for msg_type, topic, callback, qos, group in subscriptions:
             self.create_subscription(msg_type, topic, callback, qos, callback_group=group)
         self.diagnostics = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
-        self.create_timer(1.0, self.publish_diagnostics)
+        self.create_timer(1.0, self.on_second)
         target = recording_path or "no file"
         self.get_logger().info(f"recording to {target}" + (f", live viewer on 127.0.0.1:{web_port}" if serve else ""))
 
@@ -202,6 +203,12 @@ class MonitorNode(Node):
         before the first arena, or when the step's arena has not arrived yet and is the first one)."""
         resets = [reset for reset in self.goals if reset <= stamp_ns]
         return self.goals[max(resets)] if resets else None
+
+    def on_second(self) -> None:
+        """1 Hz: hand rerun what the recording has buffered (so a live viewer lags by about a second at most) and
+        publish the counters."""
+        self.recording.send_buffered()
+        self.publish_diagnostics()
 
     def publish_diagnostics(self) -> None:
         counters = {f"rejected {topic}": count for topic, count in sorted(self.rejected.items())}

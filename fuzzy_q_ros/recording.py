@@ -46,7 +46,10 @@ _COLORS = {
 _RGBA = {name: np.array([color + (255,) * (4 - len(color))], dtype=np.uint8) for name, color in _COLORS.items()}
 """The colours as (1, 4) RGBA rows, to tile into columns."""
 FRAME_BATCH = 32
-"""Robot frames buffered before they are sent (at the default decimation, one chunk per 320 steps)."""
+"""Robot frames, scenes or episodes buffered before they are sent (at the default decimation, one chunk of robot
+frames per 320 steps)."""
+EPISODE_SERIES = ("episode/return", "episode/length", "episode/epsilon", "rates/success", "rates/collision",
+                  "rates/timeout")
 
 
 @dataclass
@@ -154,6 +157,11 @@ class Recording:
         self.modes = 0
         self.trail: list[tuple[int, float, float]] = []
         self._frames: list[_Frame] = []
+        self._arenas: list[tuple] = []
+        """Buffered scenes: (stamp_ns, cylinder outlines, box outlines, goal [x, y], goal radius)."""
+        self._episodes: list[tuple] = []
+        """Buffered episodes: (stamp_ns, episode, outcome, values in the order of :data:`EPISODE_SERIES`)."""
+        self._walls: np.ndarray | None = None
 
     def _time(self, stamp_ns: int, episode: int | None = None) -> None:
         self.stream.set_time(SIM_TIME, duration=np.timedelta64(int(stamp_ns), "ns"))
@@ -174,16 +182,12 @@ class Recording:
         epsilon: float,
     ) -> None:
         """One finished episode: its return and length, the learner's rolling rates and exploration rate
-        (``outcome`` as a text log entry)."""
-        self._time(stamp_ns, episode)
-        log = self.stream.log
-        log("episode/return", rr.Scalars(episode_return))
-        log("episode/outcome", rr.TextLog(outcome))
-        log("episode/length", rr.Scalars(length))
-        log("episode/epsilon", rr.Scalars(epsilon))
-        log("rates/success", rr.Scalars(success_rate))
-        log("rates/collision", rr.Scalars(collision_rate))
-        log("rates/timeout", rr.Scalars(timeout_rate))
+        (``outcome`` as a text log entry). Buffered like the robot frames (:meth:`send_buffered`)."""
+        self._episodes.append((int(stamp_ns), int(episode), outcome, (
+            float(episode_return), float(length), float(epsilon), float(success_rate), float(collision_rate),
+            float(timeout_rate))))
+        if len(self._episodes) >= FRAME_BATCH:
+            self._send_episodes()
 
     def log_singular_values(self, stamp_ns: int, modes: Sequence[np.ndarray], episode: int | None = None) -> None:
         """Singular values of every mode (a list of (r_k,) arrays): latest as bar charts, history as series."""
@@ -214,15 +218,18 @@ class Recording:
         goal_radius: float,
     ) -> None:
         """One episode's scene (world frame, m): cylinders (n, 3) ``x, y, r``; boxes and walls (m, 5) ``x, y,
-        half_x, half_y, yaw``; goal (2,). Starts a new robot trail."""
-        self._time(stamp_ns)
+        half_x, half_y, yaw``; goal (2,). Starts a new robot trail. The walls are logged static when they change;
+        the rest is buffered like the robot frames (:meth:`send_buffered`)."""
         self.trail = [point for point in self.trail if point[0] >= stamp_ns]
-        log = self.stream.log
-        log("arena/walls", rr.LineStrips2D(_box_outlines(walls), colors=_COLORS["walls"], radii=0.03), static=True)
+        if self._walls is None or not np.array_equal(self._walls, walls):
+            self._walls = np.array(walls, dtype=np.float64)
+            self.stream.log("arena/walls", rr.LineStrips2D(_box_outlines(self._walls), colors=_COLORS["walls"],
+                                                           radii=0.03), static=True)
         circles = cylinders[:, None, :2] + cylinders[:, None, 2:3] * _CIRCLE[None]
-        log("arena/obstacles/cylinders", rr.LineStrips2D(circles, colors=_COLORS["obstacles"], radii=0.02))
-        log("arena/obstacles/boxes", rr.LineStrips2D(_box_outlines(boxes), colors=_COLORS["obstacles"], radii=0.02))
-        log("arena/goal", rr.Points2D([goal], radii=goal_radius, colors=_COLORS["goal"]))
+        self._arenas.append((int(stamp_ns), list(circles), list(_box_outlines(boxes)),
+                             [float(goal[0]), float(goal[1])], float(goal_radius)))
+        if len(self._arenas) >= FRAME_BATCH:
+            self._send_arenas()
 
     def add_trail_point(self, stamp_ns: int, x: float, y: float) -> None:
         """Extend the robot trail of the current episode (drawn at the next :meth:`log_robot`)."""
@@ -282,9 +289,45 @@ class Recording:
         for path, column in columns.items():
             rr.send_columns(path, indexes=times, columns=column, recording=self.stream)
 
-    def flush(self) -> None:
-        """Send the buffered robot frames and write everything logged so far to the sinks (blocking)."""
+    def _send_arenas(self) -> None:
+        """The buffered episode scenes as one chunk of columns per entity."""
+        arenas, self._arenas = self._arenas, []
+        if not arenas:
+            return
+        times = [rr.TimeColumn(SIM_TIME, duration=np.array([a[0] for a in arenas], dtype="timedelta64[ns]"))]
+        columns = {
+            "arena/obstacles/cylinders": strip_columns([a[1] for a in arenas], 0.02, _RGBA["obstacles"]),
+            "arena/obstacles/boxes": strip_columns([a[2] for a in arenas], 0.02, _RGBA["obstacles"]),
+            "arena/goal": rr.Points2D.columns(positions=[a[3] for a in arenas], radii=[a[4] for a in arenas],
+                                              colors=np.tile(_RGBA["goal"], (len(arenas), 1))),
+        }
+        for path, column in columns.items():
+            rr.send_columns(path, indexes=times, columns=column, recording=self.stream)
+
+    def _send_episodes(self) -> None:
+        """The buffered episodes as one chunk per series, on both timelines."""
+        episodes, self._episodes = self._episodes, []
+        if not episodes:
+            return
+        times = [rr.TimeColumn(SIM_TIME, duration=np.array([e[0] for e in episodes], dtype="timedelta64[ns]")),
+                 rr.TimeColumn(EPISODE, sequence=[e[1] for e in episodes])]
+        values = np.array([e[3] for e in episodes])
+        for k, path in enumerate(EPISODE_SERIES):
+            rr.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values[:, k]),
+                            recording=self.stream)
+        rr.send_columns("episode/outcome", indexes=times, columns=rr.TextLog.columns(text=[e[2] for e in episodes]),
+                        recording=self.stream)
+
+    def send_buffered(self) -> None:
+        """Send the buffered robot frames, scenes and episodes to the sinks now (without waiting for them to be
+        written); the monitor calls it every second, so a live viewer lags by at most about that."""
         self._send_frames()
+        self._send_arenas()
+        self._send_episodes()
+
+    def flush(self) -> None:
+        """Send everything buffered and write everything logged so far to the sinks (blocking)."""
+        self.send_buffered()
         self.stream.flush()
 
     def close(self) -> None:

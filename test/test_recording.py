@@ -31,14 +31,15 @@ def rrd_entities(path: Path) -> dict[str, int]:
 def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_path: Path) -> None:
     path = tmp_path / "run.rrd"
     recording = Recording(path)
-    recording.log_arena(
-        0,
-        cylinders=np.array([[1.0, 2.0, 0.5]]),
-        boxes=np.array([[-2.0, 1.0, 0.4, 0.3, 0.7]]),
-        walls=np.array([[0.0, 4.0, 4.0, 0.05, 0.0], [0.0, -4.0, 4.0, 0.05, 0.0]]),
-        goal=np.array([3.0, 3.0]),
-        goal_radius=0.3,
-    )
+    for reset_ns, boxes in ((0, np.array([[-2.0, 1.0, 0.4, 0.3, 0.7]])), (10**9, np.zeros((0, 5)))):
+        recording.log_arena(
+            reset_ns,
+            cylinders=np.array([[1.0, 2.0, 0.5]]),
+            boxes=boxes,
+            walls=np.array([[0.0, 4.0, 4.0, 0.05, 0.0], [0.0, -4.0, 4.0, 0.05, 0.0]]),
+            goal=np.array([3.0, 3.0]),
+            goal_radius=0.3,
+        )
     angles = -np.pi + 2 * np.pi / 16 * np.arange(16)
     for step in range(5):
         recording.add_trail_point(step * 10**8, 0.1 * step, 0.0)
@@ -68,13 +69,15 @@ def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_p
     recording.log_reduction(10**9, error_bound=0.2, stored_full=1000, stored_reduced=80, episode=6)
     recording.close()
     rows = rrd_entities(path)
-    assert rows["/episode/return"] == 7
+    assert rows["/episode/return"] == rows["/episode/length"] == rows["/episode/epsilon"] == 7
+    assert rows["/episode/outcome"] == 7
     assert rows["/rates/success"] == rows["/rates/collision"] == rows["/rates/timeout"] == 7
     assert rows["/singular_values/latest/mode0"] == rows["/singular_values/latest/mode1"] == 1
     assert rows["/singular_values/history/mode1"] == 1
     assert rows["/reduction/error_bound"] == 1
-    for entity in ("/arena/walls", "/arena/obstacles/cylinders", "/arena/obstacles/boxes", "/arena/goal"):
-        assert rows[entity] == 1, entity
+    assert rows["/arena/walls"] == 1, "unchanged walls are logged (static) once"
+    for entity in ("/arena/obstacles/cylinders", "/arena/obstacles/boxes", "/arena/goal"):
+        assert rows[entity] == 2, entity
     assert rows["/arena/robot"] == rows["/arena/rays"] == rows["/arena/robot/goal_direction"] == 5
     assert rows["/arena/trail"] == 5, "one row per frame (the first one empty: one point is no trail yet)"
 
