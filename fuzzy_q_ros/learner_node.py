@@ -2,10 +2,13 @@
 :class:`fuzzy_q_ros.training.NavigationAgent`.
 
 Pairing. ``/scan``, ``/goal`` and ``/fuzzy_q/step`` of one step carry the same stamp; messages are kept in a dict
-keyed by ``stamp_ns`` and a step is processed when all three have arrived. A message whose stamp is not newer than
-the last processed step is *stale*: counted and dropped. When a step is processed, the incomplete entries older than
-it can never be used (their step is over): they are counted as *unpaired* and dropped, as are the oldest entries when
-more than ``pairing_window`` steps are pending. Nothing is guessed.
+keyed by ``stamp_ns`` and a step is processed when all three have arrived. As soon as its scan and goal are in, the
+agent observes it (:meth:`~fuzzy_q_ros.training.NavigationAgent.observe`: the state, its firing and Q̃), so that
+only eq. 7, the action choice and the command wait for the step status (the same results as observing afterwards).
+A message whose stamp is not newer than the last processed step is *stale*: counted and dropped. When a step is
+processed, the incomplete entries older than it can never be used (their step is over): they are counted as
+*unpaired* and dropped, as are the oldest entries when more than ``pairing_window`` steps are pending. Nothing is
+guessed.
 
 Per step: ``reset`` starts an episode (state, first action); any other outcome is the transition from the previous
 step, provided its ``episode`` and ``step`` values follow the previous step's (otherwise a step went missing: the
@@ -60,7 +63,7 @@ from fuzzy_q_ros.hosvd import ReducedRuleBase, reduce_rule_base
 from fuzzy_q_ros.reduced_learning import ReducedValueFunction, choose_refinement
 from fuzzy_q_ros.rule_base import RuleBase
 from fuzzy_q_ros.state import StateDesign
-from fuzzy_q_ros.training import EpisodeStats, NavigationAgent, learner_config
+from fuzzy_q_ros.training import EpisodeStats, NavigationAgent, Observation, learner_config
 from msg_tools import conversions as cv
 from msg_tools import hot_path
 
@@ -285,13 +288,14 @@ class LearnerNode(Node):
         self.arrive(status.stamp_ns, 2, status, began)
 
     def arrive(self, stamp: int, slot: int, item: object, began: float) -> None:
-        """File one decoded message under its stamp; process the step when its three messages are in."""
+        """File one decoded message under its stamp; observe the step once its scan and goal are in (while its
+        status may still be on the way), process it when its three messages are in."""
         if stamp <= self.last_stamp:
             self.counters["stale"] += 1
             return
         entry = self.pending.get(stamp)
         if entry is None:
-            entry = self.pending[stamp] = [None, None, None]
+            entry = self.pending[stamp] = [None, None, None, None]
             if len(self.pending) > self.pairing_window:
                 del self.pending[min(self.pending)]
                 self.counters["unpaired"] += 1
@@ -299,7 +303,12 @@ class LearnerNode(Node):
             self.counters["duplicate"] += 1
             return
         entry[slot] = item
-        if entry[0] is None or entry[1] is None or entry[2] is None:
+        if entry[0] is None or entry[1] is None:
+            return
+        if entry[2] is None:
+            if self.agent.state is not None:
+                scan, goal = entry[0], entry[1]
+                entry[3] = (self.agent.state, self.agent.observe(scan.ranges, scan.angles, goal.bearing, goal.distance))
             return
         del self.pending[stamp]
         self.last_stamp = stamp
@@ -308,11 +317,16 @@ class LearnerNode(Node):
             for key in older:
                 del self.pending[key]
             self.counters["unpaired"] += len(older)
-        self.process(*entry)
+        observed = entry[3]
+        self.process(entry[0], entry[1], entry[2],
+                     observed[1] if observed is not None and observed[0] is self.agent.state else None)
         self.latencies.append(time.perf_counter() - began)
 
-    def process(self, scan: cv.Scan, goal: cv.Goal, status: cv.StepStatus) -> None:
-        """One paired step: start, learn/act or end an episode, and command the sim."""
+    def process(self, scan: cv.Scan, goal: cv.Goal, status: cv.StepStatus,
+                observation: Observation | None = None) -> None:
+        """One paired step: start, learn/act or end an episode, and command the sim; ``observation`` is the
+        agent's :meth:`~fuzzy_q_ros.training.NavigationAgent.observe` of the step, made before the status arrived
+        from the agent's current state (:meth:`arrive` drops one made before another step was processed)."""
         agent = self.agent
         angles = scan.angles
         follows = (status.episode, status.step) == self.expected
@@ -328,8 +342,10 @@ class LearnerNode(Node):
                 return
             self.send(agent.start(scan.ranges, angles, goal.bearing, goal.distance))
             return
-        command = agent.step(scan.ranges, angles, goal.bearing, goal.distance, reward=status.reward,
-                             terminated=status.terminated, truncated=status.truncated)
+        if observation is None:
+            observation = agent.observe(scan.ranges, angles, goal.bearing, goal.distance)
+        command = agent.step_observed(observation, reward=status.reward, terminated=status.terminated,
+                                      truncated=status.truncated)
         self.counters["transitions"] += 1
         self.publish_rank_changes(status.stamp_ns)
         if command is None:

@@ -19,7 +19,7 @@ import math
 from collections import Counter, deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -32,6 +32,15 @@ EVAL_SEED = 10**6
 """First evaluation episode seed (``fuzzy_q eval --seed`` default)."""
 OUTCOMES = ("goal", "collision", "timeout")
 POLICIES = ("learned", "straight")
+
+
+class Observation(NamedTuple):
+    """What :meth:`NavigationAgent.observe` makes of one observation: the state (N,), the goal bearing (rad) the
+    command is relative to, and the state's :class:`~fuzzy_q_ros.fuzzy_q_learning.Evaluation` (learned policy)."""
+
+    state: np.ndarray
+    goal_bearing: float
+    evaluation: Evaluation | None
 
 
 class NavigationAgent:
@@ -77,19 +86,40 @@ class NavigationAgent:
         self._evaluation = self.learner.evaluate(self.state) if self.policy == "learned" else None
         return self._command(goal_bearing)
 
+    def observe(self, ranges: np.ndarray, angles: np.ndarray, goal_bearing: float,
+                goal_distance: float) -> Observation:
+        """The part of a step that needs only the observation (no reward, no end flags): the next state, as the
+        continuation of the episode, and for the learned policy its firing and Q̃(s', ·).
+
+        ``learner_node`` calls it as soon as the scan and goal of a step are in, while the step's reward is still
+        on its way; :meth:`step_observed` then finishes the step with the same results as :meth:`step`."""
+        state = self.builder.state(ranges, angles, goal_bearing, goal_distance)
+        evaluation = None
+        if self.policy == "learned":
+            evaluation = self.learner.evaluate(state)
+            self.learner.q_values(evaluation)
+        return Observation(state, goal_bearing, evaluation)
+
     def step(self, ranges: np.ndarray, angles: np.ndarray, goal_bearing: float, goal_distance: float,
              *, reward: float, terminated: bool, truncated: bool) -> tuple[float, float, float] | None:
         """The observation after a command with its reward; learns (train mode) and returns the next command,
-        or ``None`` when the episode ended (terminated or truncated).
-
-        The new state is fired once (:meth:`~fuzzy_q_ros.fuzzy_q_learning.FuzzyQLearner.evaluate`) and handed to
-        ``learn`` (bootstrap), ``act`` and the next step's ``learn``; a terminal one is not fired at all."""
+        or ``None`` when the episode ended (terminated or truncated): :meth:`observe`, then :meth:`step_observed`."""
         if self.state is None:
             raise FuzzyQError("a step arrived before the episode's reset observation")
-        next_state = self.builder.state(ranges, angles, goal_bearing, goal_distance)
-        following: np.ndarray | Evaluation = next_state
-        if self.policy == "learned" and not terminated and (self.learning or not truncated):
-            following = self.learner.evaluate(next_state)
+        return self.step_observed(self.observe(ranges, angles, goal_bearing, goal_distance), reward=reward,
+                                  terminated=terminated, truncated=truncated)
+
+    def step_observed(self, observation: Observation, *, reward: float, terminated: bool,
+                      truncated: bool) -> tuple[float, float, float] | None:
+        """Finish a step from its :meth:`observe` result (made after the last command) and its reward and end flags.
+
+        The new state is fired once and handed to ``learn`` (bootstrap), ``act`` and the next step's ``learn``
+        (:meth:`~fuzzy_q_ros.fuzzy_q_learning.FuzzyQLearner.evaluate`; the learner recomputes Q̃ when an update came
+        in between, and fires again when its value function changed)."""
+        if self.state is None:
+            raise FuzzyQError("a step arrived before the episode's reset observation")
+        next_state = observation.state
+        following: np.ndarray | Evaluation = next_state if observation.evaluation is None else observation.evaluation
         if self.learning:
             self.learner.learn(self._current(), self.action, reward, following, terminated=terminated,
                                truncated=truncated)
@@ -102,8 +132,8 @@ class NavigationAgent:
                 self.learner.end_episode()
             return None
         self.state = next_state
-        self._evaluation = following
-        return self._command(goal_bearing)
+        self._evaluation = following if isinstance(following, Evaluation) else None
+        return self._command(observation.goal_bearing)
 
     def _current(self) -> np.ndarray | Evaluation:
         """The current state's evaluation (or the state, when ``state`` was replaced from outside)."""

@@ -150,3 +150,103 @@ def test_bad_parameter_stops_the_node_naming_it(param: str, named: str) -> None:
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 2, stderr
     assert named in stderr and "Traceback" not in stderr
+
+
+def _sim_messages(world: object, obs: object, stamp: int, status: cv.StepStatus) -> tuple:
+    """The /scan, /goal and /fuzzy_q/step messages sim_node publishes for one observation."""
+    cfg = world.config
+    angle_min, increment = cv.ring_angles(cfg.num_rays)
+    return (cv.encode_scan(obs.scan_ranges, angle_min=angle_min, angle_increment=increment, range_min=0.0,
+                           range_max=cfg.ray_range, stamp_ns=stamp),
+            cv.encode_goal(obs.goal_bearing, obs.goal_distance, range_max=cfg.arena_diagonal, stamp_ns=stamp),
+            cv.encode_step(status))
+
+
+def _drive(node: object, status_first: bool, steps: int) -> tuple[list, int]:
+    """Run the sim's lockstep protocol against an in-process LearnerNode for ``steps`` commands; the step status
+    of each observation is delivered before or after its scan and goal. Returns the commands and how many steps
+    were observed before their status arrived."""
+    from sim_node.world import World, WorldConfig
+
+    world = World(WorldConfig(seed=5))
+    commands: list = []
+    node.send = commands.append
+    obs = world.reset()
+    status = cv.StepStatus("reset", world.episode, 0, 0.0, False, False, 0)
+    terminal = False
+    early = 0
+    for counter in range(1, steps + 1):
+        scan_msg, goal_msg, step_msg = _sim_messages(world, obs, (counter - 1) * PERIOD, status)
+        for handler, msg in ([(node.on_step, step_msg)] if status_first else []) + [
+                (node.on_scan, scan_msg), (node.on_goal, goal_msg)] + ([] if status_first else [
+                (node.on_step, step_msg)]):
+            handler(msg)
+            early += any(entry[3] is not None for entry in getattr(node, "pending", {}).values())
+        assert len(commands) == counter, "every complete step gets exactly one command"
+        if terminal:
+            obs, status, terminal = world.reset(), cv.StepStatus("reset", world.episode, 0, 0.0, False, False,
+                                                                 counter * PERIOD), False
+            continue
+        obs, reward, terminated, truncated, info = world.step(commands[-1])
+        terminal = terminated or truncated
+        status = cv.StepStatus(info["outcome"], world.episode, info["step"], reward, terminated, truncated,
+                               counter * PERIOD)
+    world.close()
+    return commands, early
+
+
+def test_observing_before_the_status_arrives_learns_exactly_what_in_process_training_learns(
+        ros_context: object) -> None:
+    from rclpy.parameter import Parameter
+
+    from fuzzy_q_ros.fuzzy_q_learning import FuzzyQLearner
+    from fuzzy_q_ros.learner_node import DEFAULT_STEPS, LearnerNode
+    from fuzzy_q_ros.state import StateDesign
+    from fuzzy_q_ros.training import NavigationAgent, learner_config
+
+    results = []
+    for status_first in (True, False):
+        node = LearnerNode(context=ros_context, parameter_overrides=[Parameter("checkpoint_out", value="")])
+        try:
+            commands, early = _drive(node, status_first, 400)
+            assert early == (0 if status_first else node.counters["transitions"])
+            results.append((commands, node.learner.value_function.q.copy(), node.counters["transitions"]))
+        finally:
+            node.destroy_node()
+
+    class Recorder:
+        """A NavigationAgent fed the decoded messages (scan and goal before the status), in process, with the
+        node's default configuration."""
+
+        def __init__(self) -> None:
+            design = StateDesign()
+            self.agent = NavigationAgent(FuzzyQLearner(design.rule_base(), learner_config(DEFAULT_STEPS)), design,
+                                         learn=True)
+            self.scan = self.goal = None
+            self.send = None
+            self.counters = {"transitions": 0}
+
+        def on_scan(self, msg: LaserScan) -> None:
+            self.scan = cv.decode_scan(msg)
+
+        def on_goal(self, msg: LaserScan) -> None:
+            self.goal = cv.decode_goal(msg)
+
+        def on_step(self, msg: DiagnosticArray) -> None:
+            scan, goal, status = self.scan, self.goal, cv.decode_step(msg)
+            assert scan.stamp_ns == goal.stamp_ns == status.stamp_ns
+            if status.outcome == "reset":
+                self.send(self.agent.start(scan.ranges, scan.angles, goal.bearing, goal.distance))
+                return
+            command = self.agent.step(scan.ranges, scan.angles, goal.bearing, goal.distance, reward=status.reward,
+                                      terminated=status.terminated, truncated=status.truncated)
+            self.counters["transitions"] += 1
+            self.send(ZERO if command is None else command)
+
+    ZERO = (0.0, 0.0, 0.0)
+    recorder = Recorder()
+    recorder_commands, _ = _drive(recorder, False, 400)
+    for commands, q, transitions in results:
+        assert commands == recorder_commands
+        assert transitions == recorder.counters["transitions"] > 300
+        assert np.array_equal(q, recorder.agent.learner.value_function.q)
