@@ -1,10 +1,13 @@
 """`sim_node`: the navigation world (paper §3.3) as a ROS 2 node, a thin adapter over :class:`sim_node.world.World`.
 
 Topics follow the contract of README "Topics" (message building in :mod:`msg_tools.conversions`): every step
-publishes ``/scan``, ``/goal``, ``/fuzzy_q/step``, ``/fuzzy_q/pose`` and ``/clock`` with the same stamp
+publishes ``/scan``, ``/goal``, ``/fuzzy_q/step`` and, while it has a subscriber, ``/clock`` with the same stamp
 ``step_counter * control_period`` (exact integer ns; ``step_counter`` counts every applied command, across
-episodes, 0 for the first observation); every reset also publishes ``/fuzzy_q/arena``; ``/diagnostics`` carries
-the counters at 1 Hz (wall time). It subscribes ``/cmd_vel``.
+episodes, 0 for the first observation); every ``pose_every_n_steps`` steps and at every episode end also
+``/fuzzy_q/pose`` and ``/fuzzy_q/scan_sampled``; every reset also ``/fuzzy_q/arena`` (before the reset
+observation). The world is reset and the next arena encoded as soon as an episode ends, so the command that starts
+the next episode only publishes them. ``/diagnostics`` carries the counters at 1 Hz (wall time). It subscribes
+``/cmd_vel``.
 
 Modes (parameter ``mode``):
 
@@ -74,7 +77,6 @@ class SimNode(Node):
         self._angle_min, self._angle_increment = cv.ring_angles(self.config.num_rays)
         self.counters = dict.fromkeys(COUNTERS, 0)
         self.step_counter = 0
-        self._terminal = False
         self._command = (0.0, 0.0, 0.0)
         self._scan_pub = self.create_publisher(LaserScan, cv.SCAN_TOPIC, cv.STATE_QOS)
         self._goal_pub = self.create_publisher(LaserScan, cv.GOAL_TOPIC, cv.STATE_QOS)
@@ -87,7 +89,9 @@ class SimNode(Node):
         self.hot = hot_path.HotCallbackGroup()
         self.create_subscription(Twist, cv.CMD_VEL_TOPIC, self.on_command, cv.COMMAND_QOS, callback_group=self.hot)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
-        self._reset()
+        self._next_episode: tuple[object, MarkerArray] | None = self._prepare_episode(0)
+        """The reset observation and arena of the next episode, prepared when the previous one ended."""
+        self._start_episode()
         if self.mode == "realtime":
             self.create_timer(self.config.control_period, self.on_tick)
         self.get_logger().info(
@@ -122,25 +126,31 @@ class SimNode(Node):
     def advance(self, command: tuple[float, float, float]) -> None:
         """Apply one command: the next episode's reset after a terminal step, else one world step."""
         self.step_counter += 1
-        if self._terminal:
-            self._reset()
+        if self._next_episode is not None:
+            self._start_episode()
             return
         obs, reward, terminated, truncated, info = self.world.step(command)
         self.counters["steps"] += 1
         self.counters["clamped"] += info["clamped"]
-        self._terminal = terminated or truncated
-        if self._terminal:
+        terminal = terminated or truncated
+        if terminal:
             self.counters[info["outcome"]] += 1
         self._publish(obs, info["outcome"], info["step"], reward, terminated=terminated, truncated=truncated)
+        if terminal:
+            self._next_episode = self._prepare_episode((self.step_counter + 1) * self._period_ns)
 
-    def _reset(self) -> None:
+    def _prepare_episode(self, stamp_ns: int) -> tuple[object, MarkerArray]:
+        """Reset the world for the next episode and build its arena message with the stamp of the step that will
+        start it. Called right after a terminal step is published, so that the reset's pybullet work and the arena
+        encoding are off the path from the next command to the reset observation; nothing is published yet."""
         obs = self.world.reset()
-        self._terminal = False
+        return obs, cv.encode_arena(arena_of(self.world.layout, self.world.walls, self.config.goal_radius), stamp_ns)
+
+    def _start_episode(self) -> None:
+        """Publish the prepared episode: its arena, then its reset observation."""
+        (obs, arena), self._next_episode = self._next_episode, None
         self.counters["episodes"] += 1
-        stamp_ns = self.step_counter * self._period_ns
-        self._arena_pub.publish(
-            cv.encode_arena(arena_of(self.world.layout, self.world.walls, self.config.goal_radius), stamp_ns)
-        )
+        self._arena_pub.publish(arena)
         self._publish(obs, "reset")
 
     def _publish(
@@ -160,7 +170,8 @@ class SimNode(Node):
         self._step_pub.publish(
             cv.encode_step(cv.StepStatus(outcome, self.world.episode, step, reward, terminated, truncated, stamp_ns))
         )
-        self._clock_pub.publish(Clock(clock=cv.ns_to_stamp(stamp_ns)))
+        if self._clock_pub.get_subscription_count():
+            self._clock_pub.publish(Clock(clock=cv.ns_to_stamp(stamp_ns)))
         if step % self.pose_every == 0 or terminated or truncated:
             x, y, yaw = obs.pose
             self._pose_pub.publish(cv.encode_pose(x, y, yaw, stamp_ns))

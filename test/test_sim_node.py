@@ -159,9 +159,11 @@ def test_command_after_terminal_step_starts_the_next_episode(ros_context: object
         first = node.world.episode_seed
         node.on_command(twist(5.0))
         node.on_command(twist(0.0))
-        assert node.counters["timeout"] == 1 and node.counters["clamped"] == 1 and node.world.step_index == 2
+        assert node.counters["timeout"] == 1 and node.counters["clamped"] == 1 and node.counters["steps"] == 2
+        assert node.world.episode == 1 and node.world.episode_seed != first, "the next episode is prepared at once"
+        assert node.counters["episodes"] == 1, "but it starts only with the next command"
         node.on_command(twist(0.3))
-        assert node.world.episode == 1 and node.world.step_index == 0 and node.world.episode_seed != first
+        assert node.world.episode == 1 and node.world.step_index == 0
         assert node.step_counter == 3 and node.counters["steps"] == 2 and node.counters["episodes"] == 2
     finally:
         node.destroy_node()
