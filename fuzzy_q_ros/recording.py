@@ -66,6 +66,11 @@ class _Frame:
     goal_direction: list[np.ndarray] = field(default_factory=list)
 
 
+def sim_time_column(stamps_ns: list[int]) -> rr.TimeColumn:
+    """The ``sim_time`` index of rows stamped ``stamps_ns`` (exact integer ns)."""
+    return rr.TimeColumn(SIM_TIME, duration=np.array(stamps_ns, dtype="timedelta64[ns]"))
+
+
 def strip_columns(rows: list[list[np.ndarray]], radius: float, colors: np.ndarray) -> rr.ComponentColumnList:
     """Line strips per row (each row a list of (p, 2) strips, possibly empty) as LineStrips2D columns partitioned
     by row; ``colors`` one (1, 4) RGBA row for every strip, or (total strips, 4)."""
@@ -269,14 +274,18 @@ class Recording:
         if len(self._frames) >= FRAME_BATCH:
             self._send_frames()
 
+    def _send(self, times: list[rr.TimeColumn], columns: dict[str, rr.ComponentColumnList]) -> None:
+        """One ``send_columns`` per entity path, all rows at ``times``."""
+        for path, column in columns.items():
+            rr.send_columns(path, indexes=times, columns=column, recording=self.stream)
+
     def _send_frames(self) -> None:
         """The buffered robot frames as one chunk of columns per entity."""
         frames, self._frames = self._frames, []
         if not frames:
             return
-        times = [rr.TimeColumn(SIM_TIME, duration=np.array([f.stamp_ns for f in frames], dtype="timedelta64[ns]"))]
         n = len(frames)
-        columns = {
+        self._send([sim_time_column([f.stamp_ns for f in frames])], {
             "arena/robot": rr.Points2D.columns(positions=[f.position for f in frames],
                                                radii=np.full(n, self.robot_radius),
                                                colors=np.tile(_RGBA["robot"], (n, 1))),
@@ -285,38 +294,30 @@ class Recording:
             "arena/robot/goal_direction": strip_columns([f.goal_direction for f in frames], 0.02, _RGBA["goal"]),
             "arena/rays": strip_columns([f.rays for f in frames], 0.01,
                                         np.concatenate([f.ray_colors for f in frames] + [_RGBA["hit"][:0]])),
-        }
-        for path, column in columns.items():
-            rr.send_columns(path, indexes=times, columns=column, recording=self.stream)
+        })
 
     def _send_arenas(self) -> None:
         """The buffered episode scenes as one chunk of columns per entity."""
         arenas, self._arenas = self._arenas, []
         if not arenas:
             return
-        times = [rr.TimeColumn(SIM_TIME, duration=np.array([a[0] for a in arenas], dtype="timedelta64[ns]"))]
-        columns = {
+        self._send([sim_time_column([a[0] for a in arenas])], {
             "arena/obstacles/cylinders": strip_columns([a[1] for a in arenas], 0.02, _RGBA["obstacles"]),
             "arena/obstacles/boxes": strip_columns([a[2] for a in arenas], 0.02, _RGBA["obstacles"]),
             "arena/goal": rr.Points2D.columns(positions=[a[3] for a in arenas], radii=[a[4] for a in arenas],
                                               colors=np.tile(_RGBA["goal"], (len(arenas), 1))),
-        }
-        for path, column in columns.items():
-            rr.send_columns(path, indexes=times, columns=column, recording=self.stream)
+        })
 
     def _send_episodes(self) -> None:
         """The buffered episodes as one chunk per series, on both timelines."""
         episodes, self._episodes = self._episodes, []
         if not episodes:
             return
-        times = [rr.TimeColumn(SIM_TIME, duration=np.array([e[0] for e in episodes], dtype="timedelta64[ns]")),
-                 rr.TimeColumn(EPISODE, sequence=[e[1] for e in episodes])]
         values = np.array([e[3] for e in episodes])
-        for k, path in enumerate(EPISODE_SERIES):
-            rr.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values[:, k]),
-                            recording=self.stream)
-        rr.send_columns("episode/outcome", indexes=times, columns=rr.TextLog.columns(text=[e[2] for e in episodes]),
-                        recording=self.stream)
+        columns = {path: rr.Scalars.columns(scalars=values[:, k]) for k, path in enumerate(EPISODE_SERIES)}
+        columns["episode/outcome"] = rr.TextLog.columns(text=[e[2] for e in episodes])
+        self._send([sim_time_column([e[0] for e in episodes]),
+                    rr.TimeColumn(EPISODE, sequence=[e[1] for e in episodes])], columns)
 
     def send_buffered(self) -> None:
         """Send the buffered robot frames, scenes and episodes to the sinks now (without waiting for them to be
