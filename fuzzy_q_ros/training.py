@@ -104,8 +104,6 @@ class NavigationAgent:
              *, reward: float, terminated: bool, truncated: bool) -> tuple[float, float, float] | None:
         """The observation after a command with its reward; learns (train mode) and returns the next command,
         or ``None`` when the episode ended (terminated or truncated): :meth:`observe`, then :meth:`step_observed`."""
-        if self.state is None:
-            raise FuzzyQError("a step arrived before the episode's reset observation")
         return self.step_observed(self.observe(ranges, angles, goal_bearing, goal_distance), reward=reward,
                                   terminated=terminated, truncated=truncated)
 
