@@ -147,9 +147,10 @@ class LearnerNode(Node):
         self._reduction_pub = self.create_publisher(DiagnosticArray, cv.REDUCTION_TOPIC, cv.STATE_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
         self.hot = hot_path.HotCallbackGroup()
-        self.create_subscription(LaserScan, cv.SCAN_TOPIC, self.on_scan, cv.STATE_QOS, callback_group=self.hot)
-        self.create_subscription(LaserScan, cv.GOAL_TOPIC, self.on_goal, cv.STATE_QOS, callback_group=self.hot)
-        self.create_subscription(DiagnosticArray, cv.STEP_TOPIC, self.on_step, cv.STATE_QOS, callback_group=self.hot)
+        for msg_type, topic, callback in ((LaserScan, cv.SCAN_TOPIC, self.on_scan),
+                                          (LaserScan, cv.GOAL_TOPIC, self.on_goal),
+                                          (DiagnosticArray, cv.STEP_TOPIC, self.on_step)):
+            self.create_subscription(msg_type, topic, callback, cv.STATE_QOS, callback_group=self.hot, raw=True)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         self._match_timer = self.create_timer(MATCH_POLL_S, self.flush_held)
         vf = self.learner.value_function
@@ -253,32 +254,45 @@ class LearnerNode(Node):
         else:
             self.get_logger().warning(text, throttle_duration_sec=1.0)
 
-    def on_scan(self, msg: LaserScan) -> None:
+    def on_scan(self, msg: LaserScan | bytes) -> None:
+        """A ``/scan`` (serialized as the subscription takes it, or a message)."""
         began = time.perf_counter()
-        beams = len(msg.ranges)
+        try:
+            fields = cv.scan_fields(msg)
+        except FuzzyQError as error:
+            self.reject(cv.SCAN_TOPIC, "malformed", error)
+            return
+        beams = fields.ranges.size
         if beams != self.expected_beams:
             self.reject(cv.SCAN_TOPIC, "wrong length", f"{beams} beams, expected {self.expected_beams}")
             return
         try:
-            scan = cv.decode_scan(msg)
+            scan = cv.decode_scan(fields)
         except FuzzyQError as error:
             self.reject(cv.SCAN_TOPIC, "malformed", error)
             return
-        if np.isnan(np.frombuffer(msg.ranges, dtype=np.float32)).any():
+        if np.isnan(fields.ranges).any():
             self.reject(cv.SCAN_TOPIC, "non-finite", "NaN ranges")
             return
         self.arrive(scan.stamp_ns, 0, scan, began)
 
-    def on_goal(self, msg: LaserScan) -> None:
+    def on_goal(self, msg: LaserScan | bytes) -> None:
+        """A ``/goal`` (serialized or a message)."""
         began = time.perf_counter()
         try:
-            goal = cv.decode_goal(msg)
+            fields = cv.scan_fields(msg)
         except FuzzyQError as error:
-            self.reject(cv.GOAL_TOPIC, "no beam" if len(msg.ranges) == 0 else "malformed", error)
+            self.reject(cv.GOAL_TOPIC, "malformed", error)
+            return
+        try:
+            goal = cv.decode_goal(fields)
+        except FuzzyQError as error:
+            self.reject(cv.GOAL_TOPIC, "no beam" if fields.ranges.size == 0 else "malformed", error)
             return
         self.arrive(goal.stamp_ns, 1, goal, began)
 
-    def on_step(self, msg: DiagnosticArray) -> None:
+    def on_step(self, msg: DiagnosticArray | bytes) -> None:
+        """A ``/fuzzy_q/step`` (serialized or a message)."""
         began = time.perf_counter()
         try:
             status = cv.decode_step(msg)
@@ -366,9 +380,7 @@ class LearnerNode(Node):
             self.matched = True
             self._match_timer.cancel()
             self.started_at = time.monotonic()
-        msg = Twist()
-        msg.linear.x, msg.linear.y, msg.angular.z = command
-        self._cmd_pub.publish(msg)
+        self._cmd_pub.publish(cv.serialize_velocity(command))
 
     def flush_held(self) -> None:
         """Timer: send the held first command once a subscription has matched."""

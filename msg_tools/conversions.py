@@ -5,6 +5,10 @@ agrees on one representation. Decoders validate what the consumer relies on and 
 :class:`~fuzzy_q_ros.errors.FuzzyQError` with the reason; they run at the lockstep rate (~1,000 Hz), so each check
 is a scalar comparison or one vectorised numpy pass.
 
+The four messages of a lockstep step also have a serialized form (:mod:`msg_tools.cdr`): ``serialize_scan``,
+``serialize_goal``, ``serialize_step`` and ``serialize_velocity`` give the bytes of the message the matching
+``encode_*`` builds, and ``decode_scan``, ``decode_goal``, ``decode_step`` and ``decode_velocity`` take either.
+
 Decoded LaserScan (REP 117): a beam whose range is finite and within ``[range_min, range_max]`` is a *return*.
 Every other value (``+inf``: nothing within ``range_max``; ``-inf``: too close to measure; ``NaN``: erroneous;
 a finite value outside the limits) is *no return*: its decoded range is ``range_max`` and its ``valid`` flag is
@@ -32,6 +36,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
 from fuzzy_q_ros.errors import FuzzyQError
+from msg_tools import cdr
 
 SCAN_TOPIC = "/scan"
 GOAL_TOPIC = "/goal"
@@ -78,6 +83,7 @@ _NS_PER_S = 1_000_000_000
 MAX_STAMP_NS = (2**31 - 1) * _NS_PER_S + _NS_PER_S - 1
 """The last instant a ``builtin_interfaces/Time`` (int32 seconds) can hold, about 68 years after 0."""
 _ANGLE_TOLERANCE = 1e-4
+_NO_INTENSITIES = np.zeros(0, dtype=np.float32)
 
 
 def stamp_to_ns(stamp: Time) -> int:
@@ -85,11 +91,17 @@ def stamp_to_ns(stamp: Time) -> int:
     return stamp.sec * _NS_PER_S + stamp.nanosec
 
 
-def ns_to_stamp(ns: int) -> Time:
-    """Integer nanoseconds in ``[0, MAX_STAMP_NS]`` as a ``builtin_interfaces/Time`` (exact); else FuzzyQError."""
+def stamp_parts(ns: int) -> tuple[int, int]:
+    """Integer nanoseconds in ``[0, MAX_STAMP_NS]`` as ``(sec, nanosec)`` of a ``builtin_interfaces/Time`` (exact);
+    else FuzzyQError."""
     if not 0 <= ns <= MAX_STAMP_NS:
         raise FuzzyQError(f"a stamp must be in [0, {MAX_STAMP_NS}] ns (int32 seconds), got {ns}")
-    sec, nanosec = divmod(int(ns), _NS_PER_S)
+    return divmod(int(ns), _NS_PER_S)
+
+
+def ns_to_stamp(ns: int) -> Time:
+    """Integer nanoseconds in ``[0, MAX_STAMP_NS]`` as a ``builtin_interfaces/Time`` (exact); else FuzzyQError."""
+    sec, nanosec = stamp_parts(ns)
     return Time(sec=sec, nanosec=nanosec)
 
 
@@ -130,6 +142,13 @@ def ring_angles(beams: int) -> tuple[float, float]:
     return -math.pi, 2.0 * math.pi / beams
 
 
+def _scan_values(ranges: ArrayLike) -> np.ndarray:
+    values = np.asarray(ranges, dtype=np.float32)
+    if values.ndim != 1 or values.size == 0:
+        raise FuzzyQError(f"scan ranges must be a non-empty 1-D array, got shape {values.shape}")
+    return values
+
+
 def encode_scan(
     ranges: ArrayLike,
     *,
@@ -142,9 +161,7 @@ def encode_scan(
     frame_id: str = ROBOT_FRAME,
 ) -> LaserScan:
     """(K,) ranges in m (``+inf`` for no return, REP 117) as a LaserScan; ``angle_max`` follows from K."""
-    values = np.asarray(ranges, dtype=np.float32)
-    if values.ndim != 1 or values.size == 0:
-        raise FuzzyQError(f"scan ranges must be a non-empty 1-D array, got shape {values.shape}")
+    values = _scan_values(ranges)
     msg = LaserScan()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.header.frame_id = frame_id
@@ -158,18 +175,48 @@ def encode_scan(
     return msg
 
 
-def decode_scan(msg: LaserScan, expected_beams: int | None = None) -> Scan:
-    """A LaserScan as a :class:`Scan`; wrong beam count, inconsistent or non-finite angle fields, bad limits ->
-    FuzzyQError."""
-    raw = np.frombuffer(msg.ranges, dtype=np.float32)
+def serialize_scan(
+    ranges: ArrayLike,
+    *,
+    angle_min: float,
+    angle_increment: float,
+    range_min: float,
+    range_max: float,
+    stamp_ns: int,
+    scan_time: float = 0.0,
+    frame_id: str = ROBOT_FRAME,
+) -> bytes:
+    """The serialized LaserScan that :func:`encode_scan` builds from the same arguments."""
+    values = _scan_values(ranges)
+    angle_max = angle_min + angle_increment * (values.size - 1)
+    return cdr.laser_scan(cdr.ScanFields(*stamp_parts(stamp_ns), frame_id, angle_min, angle_max, angle_increment, 0.0,
+                                         scan_time, range_min, range_max, values, _NO_INTENSITIES))
+
+
+def scan_fields(msg: LaserScan | bytes) -> cdr.ScanFields:
+    """The fields of a LaserScan, from the message or its serialized form (malformed bytes -> FuzzyQError)."""
+    if isinstance(msg, bytes):
+        return cdr.read_laser_scan(msg)
+    stamp = msg.header.stamp
+    return cdr.ScanFields(stamp.sec, stamp.nanosec, msg.header.frame_id, msg.angle_min, msg.angle_max,
+                          msg.angle_increment, msg.time_increment, msg.scan_time, msg.range_min, msg.range_max,
+                          np.frombuffer(msg.ranges, dtype=np.float32),
+                          np.frombuffer(msg.intensities, dtype=np.float32))
+
+
+def decode_scan(msg: LaserScan | bytes | cdr.ScanFields, expected_beams: int | None = None) -> Scan:
+    """A LaserScan (message, serialized, or its :func:`scan_fields`) as a :class:`Scan`; wrong beam count,
+    inconsistent or non-finite angle fields, bad limits -> FuzzyQError."""
+    fields = msg if isinstance(msg, cdr.ScanFields) else scan_fields(msg)
+    raw = fields.ranges
     beams = raw.size
     if beams == 0:
         raise FuzzyQError("scan has no beams")
     if expected_beams is not None and beams != expected_beams:
         raise FuzzyQError(f"scan has {beams} beams, expected {expected_beams}")
-    if len(msg.intensities) not in (0, beams):
-        raise FuzzyQError(f"scan has {len(msg.intensities)} intensities for {beams} beams (must be 0 or equal)")
-    angle_min, angle_max, increment = msg.angle_min, msg.angle_max, msg.angle_increment
+    if fields.intensities.size not in (0, beams):
+        raise FuzzyQError(f"scan has {fields.intensities.size} intensities for {beams} beams (must be 0 or equal)")
+    angle_min, angle_max, increment = fields.angle_min, fields.angle_max, fields.angle_increment
     if not (math.isfinite(angle_min) and math.isfinite(angle_max) and math.isfinite(increment)):
         raise FuzzyQError(f"scan angles must be finite, got min {angle_min}, max {angle_max}, increment {increment}")
     if abs(angle_min + increment * (beams - 1) - angle_max) > _ANGLE_TOLERANCE:
@@ -178,14 +225,14 @@ def decode_scan(msg: LaserScan, expected_beams: int | None = None) -> Scan:
         )
     if beams > 1 and increment == 0.0:
         raise FuzzyQError(f"scan of {beams} beams has angle_increment 0")
-    range_min, range_max = msg.range_min, msg.range_max
+    range_min, range_max = fields.range_min, fields.range_max
     if not (math.isfinite(range_min) and math.isfinite(range_max) and 0.0 <= range_min < range_max):
         raise FuzzyQError(f"scan limits must satisfy 0 <= range_min < range_max (finite), got {range_min}, {range_max}")
     values = raw.astype(np.float64)
     valid = (values >= range_min) & (values <= range_max)
     ranges = np.where(valid, values, range_max)
-    stamp = msg.header.stamp
-    return Scan(ranges, valid, angle_min, increment, range_min, range_max, stamp.sec * _NS_PER_S + stamp.nanosec)
+    return Scan(ranges, valid, angle_min, increment, range_min, range_max,
+                fields.stamp_sec * _NS_PER_S + fields.stamp_nanosec)
 
 
 class Goal(NamedTuple):
@@ -196,51 +243,80 @@ class Goal(NamedTuple):
     stamp_ns: int
 
 
+def _goal_values(bearing: float, distance: float) -> tuple[float, float]:
+    if not (math.isfinite(bearing) and math.isfinite(distance) and distance >= 0.0):
+        raise FuzzyQError(f"goal bearing must be finite and distance finite >= 0, got {bearing}, {distance}")
+    return float(bearing), float(distance)
+
+
 def encode_goal(
     bearing: float, distance: float, *, range_max: float, stamp_ns: int, frame_id: str = ROBOT_FRAME
 ) -> LaserScan:
     """The goal as a one-beam LaserScan: ``angle_min = angle_max = bearing``, ``ranges[0] = distance``."""
-    if not (math.isfinite(bearing) and math.isfinite(distance) and distance >= 0.0):
-        raise FuzzyQError(f"goal bearing must be finite and distance finite >= 0, got {bearing}, {distance}")
+    bearing, distance = _goal_values(bearing, distance)
     msg = LaserScan()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.header.frame_id = frame_id
-    msg.angle_min = msg.angle_max = float(bearing)
+    msg.angle_min = msg.angle_max = bearing
     msg.range_max = float(range_max)
     msg.ranges = array.array("f", (distance,))
     return msg
 
 
-def decode_goal(msg: LaserScan) -> Goal:
-    """A one-beam goal LaserScan as a :class:`Goal`; no beam, several beams, non-finite -> FuzzyQError."""
-    if len(msg.ranges) != 1:
-        raise FuzzyQError(f"goal message must have exactly one beam, got {len(msg.ranges)}")
-    bearing, distance = msg.angle_min, float(msg.ranges[0])
-    if not math.isfinite(bearing) or msg.angle_max != bearing or msg.angle_increment != 0.0:
+def serialize_goal(
+    bearing: float, distance: float, *, range_max: float, stamp_ns: int, frame_id: str = ROBOT_FRAME
+) -> bytes:
+    """The serialized LaserScan that :func:`encode_goal` builds from the same arguments."""
+    bearing, distance = _goal_values(bearing, distance)
+    return cdr.laser_scan(cdr.ScanFields(*stamp_parts(stamp_ns), frame_id, bearing, bearing, 0.0, 0.0, 0.0, 0.0,
+                                         range_max, np.array((distance,), dtype=np.float32), _NO_INTENSITIES))
+
+
+def decode_goal(msg: LaserScan | bytes | cdr.ScanFields) -> Goal:
+    """A one-beam goal LaserScan (message, serialized, or its :func:`scan_fields`) as a :class:`Goal`; no beam,
+    several beams, non-finite -> FuzzyQError."""
+    fields = msg if isinstance(msg, cdr.ScanFields) else scan_fields(msg)
+    if fields.ranges.size != 1:
+        raise FuzzyQError(f"goal message must have exactly one beam, got {fields.ranges.size}")
+    bearing, distance = fields.angle_min, float(fields.ranges[0])
+    if not math.isfinite(bearing) or fields.angle_max != bearing or fields.angle_increment != 0.0:
         raise FuzzyQError(
             f"goal bearing must be finite with angle_max = angle_min and angle_increment 0, got "
-            f"{bearing}, {msg.angle_max}, {msg.angle_increment}"
+            f"{bearing}, {fields.angle_max}, {fields.angle_increment}"
         )
     if not (math.isfinite(distance) and distance >= 0.0):
         raise FuzzyQError(f"goal distance must be finite and >= 0, got {distance}")
-    stamp = msg.header.stamp
-    return Goal(bearing, distance, stamp.sec * _NS_PER_S + stamp.nanosec)
+    return Goal(bearing, distance, fields.stamp_sec * _NS_PER_S + fields.stamp_nanosec)
+
+
+def _finite_velocity(velocity: ArrayLike) -> tuple[float, float, float]:
+    vx, vy, wz = (float(v) for v in velocity)
+    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(wz)):
+        raise FuzzyQError(f"velocity must be finite, got ({vx}, {vy}, {wz})")
+    return vx, vy, wz
 
 
 def encode_velocity(velocity: ArrayLike) -> Twist:
     """(3,) robot-frame velocity ``(vx, vy, wz)`` (m/s, m/s, rad/s) as a Twist; non-finite -> FuzzyQError."""
-    vx, vy, wz = (float(v) for v in velocity)
-    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(wz)):
-        raise FuzzyQError(f"velocity must be finite, got ({vx}, {vy}, {wz})")
+    vx, vy, wz = _finite_velocity(velocity)
     msg = Twist()
     msg.linear.x, msg.linear.y, msg.angular.z = vx, vy, wz
     return msg
 
 
-def decode_velocity(msg: Twist) -> np.ndarray:
-    """A Twist as the (3,) float64 ``(linear.x, linear.y, angular.z)``; other components are ignored (planar
-    omnidirectional robot); non-finite -> FuzzyQError."""
-    vx, vy, wz = msg.linear.x, msg.linear.y, msg.angular.z
+def serialize_velocity(velocity: ArrayLike) -> bytes:
+    """The serialized Twist that :func:`encode_velocity` builds from ``velocity``."""
+    vx, vy, wz = _finite_velocity(velocity)
+    return cdr.twist((vx, vy, 0.0), (0.0, 0.0, wz))
+
+
+def decode_velocity(msg: Twist | bytes) -> np.ndarray:
+    """A Twist (message or serialized) as the (3,) float64 ``(linear.x, linear.y, angular.z)``; other components
+    are ignored (planar omnidirectional robot); non-finite or malformed -> FuzzyQError."""
+    if isinstance(msg, bytes):
+        vx, vy, _, _, _, wz = cdr.read_twist(msg)
+    else:
+        vx, vy, wz = msg.linear.x, msg.linear.y, msg.angular.z
     if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(wz)):
         raise FuzzyQError(f"velocity command must be finite, got ({vx}, {vy}, {wz})")
     return np.array((vx, vy, wz))
@@ -293,36 +369,49 @@ def _single_status(msg: DiagnosticArray, name: str) -> DiagnosticStatus:
     return msg.status[0]
 
 
+def _step_values(status: StepStatus) -> tuple[tuple[str, str], ...]:
+    return (
+        ("episode", repr(int(status.episode))),
+        ("step", repr(int(status.step))),
+        ("reward", repr(float(status.reward))),
+        ("terminated", "1" if status.terminated else "0"),
+        ("truncated", "1" if status.truncated else "0"),
+    )
+
+
 def encode_step(status: StepStatus) -> DiagnosticArray:
     """A :class:`StepStatus` as the ``/fuzzy_q/step`` DiagnosticArray (numbers as ``repr``, flags ``1``/``0``)."""
     msg = DiagnosticArray()
     msg.header.stamp = ns_to_stamp(status.stamp_ns)
     msg.status = [
-        DiagnosticStatus(
-            name=STEP_STATUS_NAME,
-            message=status.outcome,
-            values=[
-                KeyValue(key="episode", value=repr(int(status.episode))),
-                KeyValue(key="step", value=repr(int(status.step))),
-                KeyValue(key="reward", value=repr(float(status.reward))),
-                KeyValue(key="terminated", value="1" if status.terminated else "0"),
-                KeyValue(key="truncated", value="1" if status.truncated else "0"),
-            ],
-        )
+        DiagnosticStatus(name=STEP_STATUS_NAME, message=status.outcome,
+                         values=[KeyValue(key=key, value=value) for key, value in _step_values(status)])
     ]
     return msg
+
+
+def serialize_step(status: StepStatus) -> bytes:
+    """The serialized DiagnosticArray that :func:`encode_step` builds from ``status``."""
+    return cdr.diagnostic_array(*stamp_parts(status.stamp_ns), "", (
+        cdr.StatusFields(0, STEP_STATUS_NAME, status.outcome, "", _step_values(status)),
+    ))
 
 
 _STEP_KEYS = ("episode", "step", "reward", "terminated", "truncated")
 
 
-def decode_step(msg: DiagnosticArray) -> StepStatus:
-    """The ``/fuzzy_q/step`` DiagnosticArray as a :class:`StepStatus`; malformed -> FuzzyQError."""
+def decode_step(msg: DiagnosticArray | bytes) -> StepStatus:
+    """The ``/fuzzy_q/step`` DiagnosticArray (message or serialized) as a :class:`StepStatus`; malformed ->
+    FuzzyQError."""
+    if isinstance(msg, bytes):
+        msg = cdr.read_diagnostic_array(msg)
+        stamp_ns = msg.stamp_sec * _NS_PER_S + msg.stamp_nanosec
+    else:
+        stamp_ns = stamp_to_ns(msg.header.stamp)
     status = _single_status(msg, STEP_STATUS_NAME)
     if status.message not in OUTCOMES:
         raise FuzzyQError(f"step outcome must be one of {', '.join(OUTCOMES)}, got {status.message!r}")
     values = _values_of(status, _STEP_KEYS)
-    stamp = msg.header.stamp
     return StepStatus(
         status.message,
         _parse(int, "episode", values["episode"]),
@@ -330,7 +419,7 @@ def decode_step(msg: DiagnosticArray) -> StepStatus:
         _parse(float, "reward", values["reward"]),
         _flag("terminated", values["terminated"]),
         _flag("truncated", values["truncated"]),
-        stamp.sec * _NS_PER_S + stamp.nanosec,
+        stamp_ns,
     )
 
 

@@ -5,9 +5,10 @@ publishes ``/scan``, ``/goal``, ``/fuzzy_q/step`` and, while it has a subscriber
 ``step_counter * control_period`` (exact integer ns; ``step_counter`` counts every applied command, across
 episodes, 0 for the first observation); every ``pose_every_n_steps`` steps and at every episode end also
 ``/fuzzy_q/pose`` and ``/fuzzy_q/scan_sampled``; every reset also ``/fuzzy_q/arena`` (before the reset
-observation). The world is reset and the next arena encoded as soon as an episode ends, so the command that starts
-the next episode only publishes them. ``/diagnostics`` carries the counters at 1 Hz (wall time). It subscribes
-``/cmd_vel``.
+observation). The step's scan, goal and status are published, and ``/cmd_vel`` is taken, in serialized form
+(:mod:`msg_tools.cdr`: no Python message objects on the lockstep path). The world is reset and the next arena
+encoded as soon as an episode ends, so the command that starts the next episode only publishes them.
+``/diagnostics`` carries the counters at 1 Hz (wall time). It subscribes ``/cmd_vel``.
 
 Modes (parameter ``mode``):
 
@@ -87,7 +88,8 @@ class SimNode(Node):
         self._clock_pub = self.create_publisher(Clock, cv.CLOCK_TOPIC, cv.CLOCK_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
         self.hot = hot_path.HotCallbackGroup()
-        self.create_subscription(Twist, cv.CMD_VEL_TOPIC, self.on_command, cv.COMMAND_QOS, callback_group=self.hot)
+        self.create_subscription(Twist, cv.CMD_VEL_TOPIC, self.on_command, cv.COMMAND_QOS, callback_group=self.hot,
+                                 raw=True)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         self._next_episode: tuple[object, MarkerArray] | None = self._prepare_episode(0)
         """The reset observation and arena of the next episode, prepared when the previous one ended."""
@@ -105,8 +107,9 @@ class SimNode(Node):
         except ParameterException as error:
             raise FuzzyQError(f"parameter {name}: {error}") from None
 
-    def on_command(self, msg: Twist) -> None:
-        """A ``/cmd_vel`` command: the next step in lockstep mode, the held command in realtime mode."""
+    def on_command(self, msg: Twist | bytes) -> None:
+        """A ``/cmd_vel`` command (serialized as the subscription takes it, or a message): the next step in
+        lockstep mode, the held command in realtime mode."""
         self.counters["commands"] += 1
         try:
             command = tuple(cv.decode_velocity(msg))
@@ -159,16 +162,16 @@ class SimNode(Node):
     ) -> None:
         stamp_ns = self.step_counter * self._period_ns
         cfg = self.config
-        scan = cv.encode_scan(
+        scan = cv.serialize_scan(
             obs.scan_ranges, angle_min=self._angle_min, angle_increment=self._angle_increment, range_min=0.0,
             range_max=cfg.ray_range, stamp_ns=stamp_ns, scan_time=cfg.control_period,
         )
         self._scan_pub.publish(scan)
         self._goal_pub.publish(
-            cv.encode_goal(obs.goal_bearing, obs.goal_distance, range_max=cfg.arena_diagonal, stamp_ns=stamp_ns)
+            cv.serialize_goal(obs.goal_bearing, obs.goal_distance, range_max=cfg.arena_diagonal, stamp_ns=stamp_ns)
         )
         self._step_pub.publish(
-            cv.encode_step(cv.StepStatus(outcome, self.world.episode, step, reward, terminated, truncated, stamp_ns))
+            cv.serialize_step(cv.StepStatus(outcome, self.world.episode, step, reward, terminated, truncated, stamp_ns))
         )
         if self._clock_pub.get_subscription_count():
             self._clock_pub.publish(Clock(clock=cv.ns_to_stamp(stamp_ns)))

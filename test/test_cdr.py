@@ -1,0 +1,198 @@
+"""msg_tools.cdr against rclpy's own serialization (the oracle), both ways, and every malformed buffer."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import struct
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import LaserScan
+
+from fuzzy_q_ros.errors import FuzzyQError
+from msg_tools import cdr
+from msg_tools import conversions as cv
+
+texts = st.text(st.characters(exclude_characters="\x00"), max_size=12)
+"""ROS strings: C strings, so no NUL (rclpy cuts a Python string at its first one)."""
+float32s = st.floats(width=32)
+float32_arrays = arrays(np.float32, st.integers(0, 20), elements=float32s)
+stamps = st.tuples(st.integers(-(2**31), 2**31 - 1), st.integers(0, 2**32 - 1))
+
+
+@st.composite
+def laser_scans(draw: st.DrawFn) -> LaserScan:
+    msg = LaserScan()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = draw(stamps)
+    msg.header.frame_id = draw(texts)
+    for name in ("angle_min", "angle_max", "angle_increment", "time_increment", "scan_time", "range_min",
+                 "range_max"):
+        setattr(msg, name, draw(float32s))
+    msg.ranges = draw(float32_arrays).tolist()
+    msg.intensities = draw(float32_arrays).tolist()
+    return msg
+
+
+@st.composite
+def diagnostic_arrays(draw: st.DrawFn) -> DiagnosticArray:
+    msg = DiagnosticArray()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = draw(stamps)
+    msg.header.frame_id = draw(texts)
+    msg.status = [
+        DiagnosticStatus(level=bytes((draw(st.integers(0, 255)),)), name=draw(texts), message=draw(texts),
+                         hardware_id=draw(texts),
+                         values=[KeyValue(key=draw(texts), value=draw(texts)) for _ in range(draw(st.integers(0, 4)))])
+        for _ in range(draw(st.integers(0, 3)))
+    ]
+    return msg
+
+
+def same_floats(a: object, b: object) -> bool:
+    return np.array_equal(np.asarray(a, dtype=np.float32), np.asarray(b, dtype=np.float32), equal_nan=True)
+
+
+def assert_scan_fields(fields: cdr.ScanFields, msg: LaserScan) -> None:
+    assert (fields.stamp_sec, fields.stamp_nanosec, fields.frame_id) == (
+        msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id)
+    for name in ("angle_min", "angle_max", "angle_increment", "time_increment", "scan_time", "range_min",
+                 "range_max", "ranges", "intensities"):
+        assert same_floats(getattr(fields, name), getattr(msg, name)), name
+
+
+@given(laser_scans())
+def test_laser_scan_reads_what_rclpy_writes(msg: LaserScan) -> None:
+    assert_scan_fields(cdr.read_laser_scan(serialize_message(msg)), msg)
+
+
+@given(laser_scans())
+def test_rclpy_reads_the_laser_scan_written(msg: LaserScan) -> None:
+    fields = cv.scan_fields(msg)
+    data = cdr.laser_scan(fields)
+    assert len(data) == len(serialize_message(msg))
+    assert_scan_fields(fields, deserialize_message(data, LaserScan))
+
+
+def status_tuple(status: object) -> tuple:
+    level = status.level if isinstance(status.level, int) else status.level[0]
+    return level, status.name, status.message, status.hardware_id, [(kv.key, kv.value) for kv in status.values]
+
+
+@given(diagnostic_arrays())
+def test_diagnostic_array_both_ways(msg: DiagnosticArray) -> None:
+    fields = cdr.read_diagnostic_array(serialize_message(msg))
+    assert (fields.stamp_sec, fields.stamp_nanosec, fields.frame_id) == (
+        msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id)
+    assert [status_tuple(s) for s in fields.status] == [status_tuple(s) for s in msg.status]
+    data = cdr.diagnostic_array(fields.stamp_sec, fields.stamp_nanosec, fields.frame_id, fields.status)
+    assert len(data) == len(serialize_message(msg))
+    assert deserialize_message(data, DiagnosticArray) == msg
+
+
+@given(st.tuples(*[st.floats()] * 6))
+def test_twist_both_ways(values: tuple) -> None:
+    msg = deserialize_message(cdr.twist(values[:3], values[3:]), Twist)
+    read = (msg.linear.x, msg.linear.y, msg.linear.z, msg.angular.x, msg.angular.y, msg.angular.z)
+    assert np.array_equal(read, values, equal_nan=True)
+    assert np.array_equal(cdr.read_twist(serialize_message(msg)), values, equal_nan=True)
+
+
+def test_big_endian_buffers_are_read() -> None:
+    values = (1.5, -2.0, 0.0, 0.0, 0.0, 0.25)
+    assert cdr.read_twist(cdr.HEADER_BE + struct.pack(">6d", *values)) == values
+    frame = b"map\x00"
+    data = (cdr.HEADER_BE + struct.pack(">iII", 3, 7, len(frame)) + frame + struct.pack(">7f", *range(7))
+            + struct.pack(">I2f", 2, 1.0, math.inf) + struct.pack(">I", 0))
+    fields = cdr.read_laser_scan(data)
+    assert (fields.stamp_sec, fields.stamp_nanosec, fields.frame_id) == (3, 7, "map")
+    assert fields[3:10] == tuple(float(i) for i in range(7))
+    assert same_floats(fields.ranges, [1.0, math.inf]) and fields.intensities.size == 0
+
+
+@pytest.mark.parametrize("kind", ["scan", "array", "twist"])
+def test_every_truncation_is_rejected(kind: str) -> None:
+    msg, read = {
+        "scan": (cv.encode_scan(np.ones(4), angle_min=0.0, angle_increment=0.1, range_min=0.0, range_max=2.0,
+                                stamp_ns=5), cdr.read_laser_scan),
+        "array": (cv.encode_step(cv.StepStatus("goal", 3, 9, 1.0, True, False, 5)), cdr.read_diagnostic_array),
+        "twist": (cv.encode_velocity((1.0, 2.0, 3.0)), cdr.read_twist),
+    }[kind]
+    data = serialize_message(msg)
+    read(data)
+    for end in range(len(data)):
+        with pytest.raises(FuzzyQError):
+            read(data[:end])
+
+
+@given(st.binary(max_size=120))
+def test_arbitrary_bytes_raise_only_fuzzy_q_errors(data: bytes) -> None:
+    for read in (cdr.read_laser_scan, cdr.read_diagnostic_array, cdr.read_twist):
+        for candidate in (data, cdr.HEADER_LE + data):
+            with contextlib.suppress(FuzzyQError):
+                read(candidate)
+
+
+def test_malformed_buffers_name_the_reason() -> None:
+    with pytest.raises(FuzzyQError, match="not a plain CDR message"):
+        cdr.read_twist(b"\x00\x07\x00\x00" + bytes(48))
+    with pytest.raises(FuzzyQError, match=r"not a plain CDR message .*missing"):
+        cdr.read_laser_scan(b"")
+    frame_without_nul = cdr.HEADER_LE + struct.pack("<iII", 0, 0, 2) + b"ab"
+    with pytest.raises(FuzzyQError, match="not NUL-terminated"):
+        cdr.read_laser_scan(frame_without_nul + bytes(40))
+    huge_count = cdr.HEADER_LE + struct.pack("<iII", 0, 0, 1) + b"\x00" + bytes(3) + bytes(28) + struct.pack(
+        "<I", 10**6)
+    with pytest.raises(FuzzyQError, match="sequence of 1000000 elements does not fit"):
+        cdr.read_laser_scan(huge_count)
+    not_utf8 = cdr.HEADER_LE + struct.pack("<iII", 0, 0, 2) + b"\xff\x00"
+    with pytest.raises(FuzzyQError, match="not UTF-8"):
+        cdr.read_diagnostic_array(not_utf8 + bytes(8))
+
+
+@given(arrays(np.float64, st.integers(1, 32), elements=st.floats(0.0, 5.0) | st.just(math.inf)),
+       st.integers(0, cv.MAX_STAMP_NS), st.floats(-math.pi, math.pi), st.floats(0.0, 20.0))
+def test_serialized_step_messages_equal_the_encoded_ones(ranges: np.ndarray, stamp_ns: int, bearing: float,
+                                                          distance: float) -> None:
+    angle_min, increment = cv.ring_angles(ranges.size)
+    kw = dict(angle_min=angle_min, angle_increment=increment, range_min=0.1, range_max=4.0, stamp_ns=stamp_ns,
+              scan_time=0.05)
+    assert deserialize_message(cv.serialize_scan(ranges, **kw), LaserScan) == deserialize_message(
+        serialize_message(cv.encode_scan(ranges, **kw)), LaserScan)
+    goal = dict(range_max=11.3, stamp_ns=stamp_ns)
+    assert deserialize_message(cv.serialize_goal(bearing, distance, **goal), LaserScan) == deserialize_message(
+        serialize_message(cv.encode_goal(bearing, distance, **goal)), LaserScan)
+    status = cv.StepStatus("running", 4, 7, -0.25, False, False, stamp_ns)
+    assert deserialize_message(cv.serialize_step(status), DiagnosticArray) == cv.encode_step(status)
+    assert cv.decode_step(cv.serialize_step(status)) == status
+    assert deserialize_message(cv.serialize_velocity((bearing, distance, 0.5)), Twist) == cv.encode_velocity(
+        (bearing, distance, 0.5))
+
+
+def test_decoders_give_the_same_result_and_reasons_for_bytes_and_messages() -> None:
+    scan = cv.encode_scan(np.array([1.0, math.nan, 9.0]), angle_min=0.0, angle_increment=0.5, range_min=0.0,
+                          range_max=4.0, stamp_ns=3)
+    for a, b in zip(cv.decode_scan(scan), cv.decode_scan(serialize_message(scan)), strict=True):
+        assert np.array_equal(a, b)
+    bad_scan = cv.encode_scan(np.ones(3), angle_min=0.0, angle_increment=0.5, range_min=0.0, range_max=4.0,
+                              stamp_ns=3)
+    bad_scan.angle_max = 3.0
+    no_beam = LaserScan()
+    bad_step = cv.encode_step(cv.StepStatus("running", 1, 2, 0.5, False, False, 0))
+    bad_step.status[0].values[2].value = "nan"
+    twist = Twist()
+    twist.linear.y = math.inf
+    for decode, msg in ((cv.decode_scan, bad_scan), (cv.decode_goal, no_beam), (cv.decode_step, bad_step),
+                        (cv.decode_velocity, twist)):
+        with pytest.raises(FuzzyQError) as from_message:
+            decode(msg)
+        with pytest.raises(FuzzyQError) as from_bytes:
+            decode(serialize_message(msg))
+        assert str(from_bytes.value) == str(from_message.value)
