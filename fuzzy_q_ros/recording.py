@@ -73,10 +73,13 @@ def sim_time_column(stamps_ns: list[int]) -> rr.TimeColumn:
 
 def strip_columns(rows: list[list[np.ndarray]], radius: float, colors: np.ndarray) -> rr.ComponentColumnList:
     """Line strips per row (each row a list of (p, 2) strips, possibly empty) as LineStrips2D columns partitioned
-    by row; ``colors`` one (1, 4) RGBA row for every strip, or (total strips, 4)."""
+    by row; ``colors`` one (1, 4) RGBA row for every strip, or (total strips, 4). Strips of one shape (the rays,
+    the headings) go to rerun as one (strips, p, 2) array, its vectorised path (a list costs a conversion each)."""
     strips = [strip for row in rows for strip in row]
     if len(colors) != len(strips):
         colors = np.tile(colors, (len(strips), 1))
+    if strips and all(strip.shape == strips[0].shape for strip in strips):
+        strips = np.stack(strips)
     return rr.LineStrips2D.columns(strips=strips, radii=np.full(len(strips), radius), colors=colors).partition(
         [len(row) for row in rows])
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.recording import Recording, ray_segments
+from fuzzy_q_ros.recording import Recording, ray_segments, strip_columns
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 
@@ -80,6 +80,19 @@ def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_p
         assert rows[entity] == 2, entity
     assert rows["/arena/robot"] == rows["/arena/rays"] == rows["/arena/robot/goal_direction"] == 5
     assert rows["/arena/trail"] == 5, "one row per frame (the first one empty: one point is no trail yet)"
+
+
+@pytest.mark.parametrize("shapes", [[(2, 2)] * 4, [(2, 2), (5, 2), (2, 2), (3, 2)]])
+def test_strip_columns_hold_every_strip_in_its_row(shapes: list[tuple[int, int]]) -> None:
+    import rerun as rr
+
+    strips = [np.random.default_rng(len(shape) + k).random(shape) for k, shape in enumerate(shapes)]
+    rows = [strips[:3], [], strips[3:]]
+    color = np.array([[10, 20, 30, 255]], dtype=np.uint8)
+    expected = rr.LineStrips2D.columns(strips=strips, radii=np.full(4, 0.01), colors=np.tile(color, (4, 1)))
+    columns = strip_columns(rows, 0.01, color)
+    for column, reference in zip(columns, expected.partition([3, 0, 1]), strict=True):
+        assert column.as_arrow_array().equals(reference.as_arrow_array())
 
 
 def test_ray_segments_point_along_the_rotated_beams() -> None:
