@@ -5,6 +5,9 @@ works from a pip install and from the source tree alike, with stdout and stderr 
 The caller hands in the environment of a private domain (``fuzzy_q_ros.ros_domain.reserve_domain().env()``), so
 the children discover only each other, on loopback.
 
+Every child also gets the graph's Fast DDS profile (``config/fastdds_profile.xml``, :func:`middleware_env`) unless
+the caller's environment names its own.
+
 Children run in their own session: a Ctrl-C in the terminal reaches the launcher only, which then stops them in
 order (:meth:`Graph.stop`: SIGINT, wait, then SIGTERM, then SIGKILL). :meth:`Graph.check` turns a child that
 exited on its own into a :class:`NodeExitedError` error naming the node, its exit code and the tail of its log.
@@ -36,6 +39,9 @@ NODE_MODULES = {
 }
 """Node name -> the module whose ``main()`` runs it (``python -m`` works for each)."""
 LOG_TAIL_LINES = 20
+FASTDDS_PROFILE = "fastdds_profile.xml"
+FASTDDS_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+"""The variables Fast DDS reads its default XML profiles from (2.x, the Jazzy one, reads the first)."""
 
 ParameterValue = bool | int | float | str
 
@@ -57,6 +63,15 @@ def config_dir() -> Path:
     if found is not None:
         return found
     raise FuzzyQError(f"no config directory found; looked in {', '.join(str(c) for c in candidates)}")
+
+
+def middleware_env(environ: Mapping[str, str] = os.environ) -> dict[str, str]:
+    """``{FASTRTPS_DEFAULT_PROFILES_FILE: <config>/fastdds_profile.xml}``, or ``{}`` when ``environ`` already names a
+    Fast DDS profile file (the user's choice wins). The profile turns off Fast DDS's heartbeat piggyback, which on
+    the graph's RELIABLE KEEP_LAST topics costs an ACKNACK round per message (see the file)."""
+    if any(environ.get(name) for name in FASTDDS_PROFILE_VARIABLES):
+        return {}
+    return {FASTDDS_PROFILE_VARIABLES[0]: str(config_dir() / FASTDDS_PROFILE)}
 
 
 def format_parameter(value: ParameterValue) -> str:
@@ -140,7 +155,8 @@ class Child:
 class Graph:
     """Node processes started together on one environment and stopped together; a context manager.
 
-    ``env`` (e.g. the private domain's variables) is laid over ``os.environ`` for every child.
+    ``env`` (e.g. the private domain's variables) is laid over ``os.environ`` for every child, and both over
+    :func:`middleware_env`.
     """
 
     def __init__(self, specs: Sequence[NodeSpec], log_dir: Path, env: Mapping[str, str]) -> None:
@@ -149,7 +165,7 @@ class Graph:
             raise FuzzyQError(f"node names must be unique, got {names}")
         self.specs = list(specs)
         self.log_dir = Path(log_dir)
-        self.env = {**os.environ, **env}
+        self.env = {**middleware_env(), **os.environ, **env}
         self.children: list[Child] = []
 
     def start(self, names: Sequence[str] | None = None) -> None:

@@ -2,10 +2,14 @@
 
 Each node loads ``share/fuzzy_q_ros/config/<node>.yaml``; the launch arguments below override a few parameters
 (e.g. ``ros2 launch fuzzy_q_ros fuzzy_q.launch.py seed:=3 layout:=cluttered serve_web_viewer:=true``). Every other
-parameter is changed in the YAML files. Without a ROS 2 install, ``fuzzy_q train`` runs the same graph.
+parameter is changed in the YAML files. Unless the environment names a Fast DDS profile file already, the nodes run
+with ``share/fuzzy_q_ros/config/fastdds_profile.xml`` (as under ``fuzzy_q train``). Without a ROS 2 install,
+``fuzzy_q train`` runs the same graph.
 """
 
-from launch.actions import DeclareLaunchArgument
+import os
+
+from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
@@ -13,6 +17,7 @@ from launch_ros.substitutions import FindPackageShare
 from launch import LaunchDescription
 
 PACKAGE = "fuzzy_q_ros"
+FASTDDS_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 ARGUMENTS = {
     "seed": ("0", "seed of the world's episodes and of the learner's exploration"),
     "layout": ("random", "world layout: random | cluttered | corridor | empty"),
@@ -40,4 +45,7 @@ def generate_launch_description() -> LaunchDescription:
     nodes = [Node(package=PACKAGE, executable=name, name=name, parameters=[config(name), params], output="screen",
                   emulate_tty=True)
              for name, params in overrides.items()]
-    return LaunchDescription([*arguments, *nodes])
+    profile_file = PathJoinSubstitution([FindPackageShare(PACKAGE), "config", "fastdds_profile.xml"])
+    profile = [] if any(os.environ.get(name) for name in FASTDDS_PROFILE_VARIABLES) else [
+        SetEnvironmentVariable(FASTDDS_PROFILE_VARIABLES[0], profile_file)]
+    return LaunchDescription([*arguments, *profile, *nodes])

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import contextlib
+import os
 from collections.abc import Iterator
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from fuzzy_q_ros.launcher import middleware_env
 from fuzzy_q_ros.ros_domain import DomainLease, reserve_domain
 
 
@@ -16,9 +18,13 @@ from fuzzy_q_ros.ros_domain import DomainLease, reserve_domain
 def private_node(name: str) -> Iterator[tuple[DomainLease, Node, SingleThreadedExecutor]]:
     """Reserve a private domain, open a fresh rclpy context on it and yield (lease, node, executor).
 
-    Child processes join the same domain with ``lease.env()``. On exit the executor, the node and the context are
-    shut down and the domain is released, whatever happened inside the block.
+    Child processes join the same domain with ``lease.env()``. The graph's Fast DDS profile
+    (:func:`fuzzy_q_ros.launcher.middleware_env`) is put in ``os.environ`` first, so that a process whose first DDS
+    participant this is (``fuzzy_q train``, ``fuzzy_q bench``) runs on the same middleware settings as the
+    children it drives. On exit the executor, the node and the context are shut down and the domain is released,
+    whatever happened inside the block.
     """
+    os.environ.update(middleware_env())
     lease = reserve_domain()
     context = rclpy.context.Context()
     try:

@@ -3,6 +3,8 @@ SIGINT stop, and children isolated on the private domain they were given."""
 
 from __future__ import annotations
 
+import os
+import re
 import signal
 import sys
 from pathlib import Path
@@ -11,7 +13,16 @@ import pytest
 import yaml
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.launcher import Graph, NodeExitedError, NodeSpec, config_dir, describe_exit, format_parameter
+from fuzzy_q_ros.launcher import (
+    FASTDDS_PROFILE,
+    Graph,
+    NodeExitedError,
+    NodeSpec,
+    config_dir,
+    describe_exit,
+    format_parameter,
+    middleware_env,
+)
 from fuzzy_q_ros.ros_domain import reserve_domain
 
 rclpy = pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
@@ -128,3 +139,46 @@ def test_children_live_on_their_private_domain_and_stop_cleanly(ros_context: obj
     assert codes == {"sim_node": 0, "monitor_node": 0}
     assert recording.stat().st_size > 0
     assert "recording to" in (tmp_path / "monitor_node.log").read_text()
+
+
+PUBLISH_ONCE = """
+import rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node("profile_probe")
+node.create_publisher(String, "/profile_probe", 10).publish(String())
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def fastdds_output(profile: Path) -> str:
+    """What Fast DDS prints while a process with ``profile`` as its default XML profile file publishes once."""
+    import subprocess
+
+    env = {**os.environ, **reserve_domain().env(), "FASTRTPS_DEFAULT_PROFILES_FILE": str(profile)}
+    env.pop("FASTDDS_DEFAULT_PROFILES_FILE", None)
+    done = subprocess.run([sys.executable, "-c", PUBLISH_ONCE], env=env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    return done.stdout + done.stderr
+
+
+def test_the_fastdds_profile_is_given_to_children_and_parses(tmp_path: Path) -> None:
+    profile = config_dir() / FASTDDS_PROFILE
+    assert middleware_env({}) == {"FASTRTPS_DEFAULT_PROFILES_FILE": str(profile)}
+    assert "XMLPARSER" not in fastdds_output(profile)
+    broken = tmp_path / "broken.xml"
+    broken.write_text(profile.read_text().replace("disable_heartbeat_piggyback", "disable_heartbeat_piggybak"))
+    assert "XMLPARSER Error" in re.sub(r"\x1b\[[0-9;]*m", "", fastdds_output(broken)), "the parse check can fail"
+
+
+@pytest.mark.parametrize("variable", ["FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"])
+def test_a_users_own_fastdds_profile_wins(variable: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
+        monkeypatch.delenv(name, raising=False)
+    assert "FASTRTPS_DEFAULT_PROFILES_FILE" in Graph([], tmp_path, {}).env
+    monkeypatch.setenv(variable, "/etc/mine.xml")
+    assert middleware_env() == {}
+    env = Graph([], tmp_path, {}).env
+    assert env[variable] == "/etc/mine.xml"
+    assert {name for name in env if name.endswith("_DEFAULT_PROFILES_FILE")} == {variable}
