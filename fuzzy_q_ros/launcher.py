@@ -5,6 +5,7 @@ works from a pip install and from the source tree alike, with stdout and stderr 
 The caller hands in the environment of a private domain (``fuzzy_q_ros.ros_domain.reserve_domain().env()``), so
 the children discover only each other, on loopback.
 
+A graph can pin its children to CPUs (:func:`lockstep_placement`: the lockstep pair on one CPU, the rest elsewhere).
 Every child also gets the graph's Fast DDS profile (``config/fastdds_profile.xml``, :func:`middleware_env`) unless
 the caller's environment names its own.
 
@@ -22,7 +23,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence, Set
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -42,6 +43,7 @@ LOG_TAIL_LINES = 20
 FASTDDS_PROFILE = "fastdds_profile.xml"
 FASTDDS_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 """The variables Fast DDS reads its default XML profiles from (2.x, the Jazzy one, reads the first)."""
+LOCKSTEP_PAIR = ("sim_node", "learner_node")
 
 ParameterValue = bool | int | float | str
 
@@ -72,6 +74,22 @@ def middleware_env(environ: Mapping[str, str] = os.environ) -> dict[str, str]:
     if any(environ.get(name) for name in FASTDDS_PROFILE_VARIABLES):
         return {}
     return {FASTDDS_PROFILE_VARIABLES[0]: str(config_dir() / FASTDDS_PROFILE)}
+
+
+def lockstep_placement(names: Iterable[str], available: Set[int] | None = None) -> dict[str, frozenset[int]]:
+    """CPU sets for the graph nodes ``names``: sim_node and learner_node share the highest CPU of ``available``
+    (default: the CPUs this process may run on), every other node gets the other CPUs; ``{}`` with one CPU.
+
+    In lockstep the sim and the learner take turns (each waits for the other's message), so one CPU serves both,
+    and every hand-off then wakes a thread on the CPU that is just going idle rather than on another, halted one.
+    On the 2-vCPU VM of the README a cross-CPU wake-up made the first publish of every step cost 66-92 µs against
+    16-20 µs for the next ones; sharing the CPU measured 10-20 % more steps per second and less CPU per step.
+    """
+    cpus = sorted(os.sched_getaffinity(0) if available is None else available)
+    if len(cpus) < 2:
+        return {}
+    pair, rest = frozenset(cpus[-1:]), frozenset(cpus[:-1])
+    return {name: pair if name in LOCKSTEP_PAIR else rest for name in names}
 
 
 def format_parameter(value: ParameterValue) -> str:
@@ -156,16 +174,21 @@ class Graph:
     """Node processes started together on one environment and stopped together; a context manager.
 
     ``env`` (e.g. the private domain's variables) is laid over ``os.environ`` for every child, and both over
-    :func:`middleware_env`.
+    :func:`middleware_env`. ``cpus`` maps node names to the CPUs they may run on (e.g. :func:`lockstep_placement`):
+    set on the child's main thread as soon as it is started, before the interpreter has started any other thread,
+    so every thread the node makes inherits it. A placement the OS refuses is reported on stderr and the node runs
+    unpinned.
     """
 
-    def __init__(self, specs: Sequence[NodeSpec], log_dir: Path, env: Mapping[str, str]) -> None:
+    def __init__(self, specs: Sequence[NodeSpec], log_dir: Path, env: Mapping[str, str],
+                 cpus: Mapping[str, Set[int]] | None = None) -> None:
         names = [spec.name for spec in specs]
         if len(set(names)) != len(names):
             raise FuzzyQError(f"node names must be unique, got {names}")
         self.specs = list(specs)
         self.log_dir = Path(log_dir)
         self.env = {**middleware_env(), **os.environ, **env}
+        self.cpus = dict(cpus or {})
         self.children: list[Child] = []
 
     def start(self, names: Sequence[str] | None = None) -> None:
@@ -190,6 +213,12 @@ class Graph:
                 start_new_session=True,
             )
             self.children.append(Child(spec, process, log_path, log))
+            if spec.name in self.cpus:
+                try:
+                    os.sched_setaffinity(process.pid, self.cpus[spec.name])
+                except OSError as error:
+                    print(f"fuzzy_q: could not pin {spec.name} to CPUs {sorted(self.cpus[spec.name])} ({error}); "
+                          "it runs unpinned", file=sys.stderr)
 
     def __enter__(self) -> Graph:
         self.start()

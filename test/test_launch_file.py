@@ -24,7 +24,7 @@ def test_launch_file_imports_only_launch_and_names_real_nodes_and_configs() -> N
     imported = {node.module.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
     imported |= {alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.Import)
                  for alias in node.names}
-    assert imported <= {"launch", "launch_ros"}, imported
+    assert imported <= {"launch", "launch_ros", "os"}, imported
     overrides = next(node for node in ast.walk(tree) if isinstance(node, ast.Assign)
                      and getattr(node.targets[0], "id", "") == "overrides")
     nodes = {key.value for key in overrides.value.keys}
@@ -32,6 +32,8 @@ def test_launch_file_imports_only_launch_and_names_real_nodes_and_configs() -> N
     for name in nodes:
         assert (ROOT / "config" / f"{name}.yaml").is_file(), f"config/{name}.yaml is missing"
     assert _console_scripts() >= NODES
+    profiles = re.findall(r'"(\w+\.xml)"', LAUNCH_FILE.read_text())
+    assert profiles == ["fastdds_profile.xml"] and (ROOT / "config" / profiles[0]).is_file()
 
 
 def _launch_available() -> bool:

@@ -21,6 +21,7 @@ from fuzzy_q_ros.launcher import (
     config_dir,
     describe_exit,
     format_parameter,
+    lockstep_placement,
     middleware_env,
 )
 from fuzzy_q_ros.ros_domain import reserve_domain
@@ -182,3 +183,28 @@ def test_a_users_own_fastdds_profile_wins(variable: str, tmp_path: Path, monkeyp
     env = Graph([], tmp_path, {}).env
     assert env[variable] == "/etc/mine.xml"
     assert {name for name in env if name.endswith("_DEFAULT_PROFILES_FILE")} == {variable}
+
+
+def test_lockstep_placement_puts_sim_and_learner_on_one_cpu_and_the_rest_elsewhere() -> None:
+    names = ["sim_node", "learner_node", "monitor_node"]
+    assert lockstep_placement(names, {0, 1}) == {"sim_node": {1}, "learner_node": {1}, "monitor_node": {0}}
+    assert lockstep_placement(names, {2, 5, 7})["monitor_node"] == {2, 5}
+    assert lockstep_placement(names, {3}) == {}, "one CPU: nothing to place"
+    here = lockstep_placement(names)
+    assert not here or here["sim_node"] | here["monitor_node"] == os.sched_getaffinity(0)
+
+
+def test_a_graph_pins_its_children_and_every_thread_they_start(tmp_path: Path) -> None:
+    import time
+
+    cpu = max(os.sched_getaffinity(0))
+    peer = NodeSpec("peer", "fuzzy_q_ros.benchmarks._pingpong_node")
+    with Graph([peer], tmp_path, reserve_domain().env(), {"peer": {cpu}}) as graph:
+        tasks = Path(f"/proc/{graph.pids()['peer']}/task")
+        deadline = time.monotonic() + 30.0
+        while len(list(tasks.iterdir())) < 4 and time.monotonic() < deadline:
+            graph.check()
+            time.sleep(0.1)
+        threads = [int(task.name) for task in tasks.iterdir()]
+        assert len(threads) >= 4, "rclpy and Fast DDS start their threads"
+        assert all(os.sched_getaffinity(tid) == {cpu} for tid in threads)

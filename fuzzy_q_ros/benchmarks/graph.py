@@ -10,11 +10,14 @@ published Twist, on ``/diagnostics``).
 Ping-pong: this process publishes a 16-beam LaserScan and waits for the Twist a peer process
 (:mod:`fuzzy_q_ros.benchmarks._pingpong_node`) sends back, with the graph's QoS and rclpy's SingleThreadedExecutor
 on both sides: the ceiling of any lockstep loop over rclpy on this machine. It runs before and after the graph
-(the median is reported), so both see the same machine load.
+(the median is reported), so both see the same machine load, and with the graph's placement and middleware: both
+ends on the CPU of the graph's lockstep pair (:func:`fuzzy_q_ros.launcher.lockstep_placement`; this process only
+while the ping-pong runs) and the graph's Fast DDS profile.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import tempfile
 import time
@@ -28,7 +31,22 @@ REPLY_TIMEOUT_S = 1.0
 
 
 def pingpong(roundtrips: int, log_dir: Path) -> float:
-    """Round trips per second of LaserScan out, Twist back, between this process and a peer process."""
+    """Round trips per second of LaserScan out, Twist back, between this process and a peer process, both on the
+    CPU of the graph's lockstep pair."""
+    from fuzzy_q_ros.launcher import LOCKSTEP_PAIR, lockstep_placement
+
+    pair = lockstep_placement(LOCKSTEP_PAIR).get(LOCKSTEP_PAIR[0])
+    previous = os.sched_getaffinity(0)
+    if pair:
+        os.sched_setaffinity(0, pair)
+    try:
+        return _pingpong(roundtrips, log_dir, {"pingpong_peer": pair} if pair else None)
+    finally:
+        os.sched_setaffinity(0, previous)
+
+
+def _pingpong(roundtrips: int, log_dir: Path, cpus: dict | None) -> float:
+    """:func:`pingpong` with the peer on ``cpus`` (a :class:`~fuzzy_q_ros.launcher.Graph` placement)."""
     import numpy as np
     from geometry_msgs.msg import Twist
     from sensor_msgs.msg import LaserScan
@@ -45,7 +63,7 @@ def pingpong(roundtrips: int, log_dir: Path) -> float:
         angle_min, increment = cv.ring_angles(16)
         scan = cv.encode_scan(np.full(16, 2.0), angle_min=angle_min, angle_increment=increment, range_min=0.0,
                               range_max=4.0, stamp_ns=0)
-        graph = Graph([NodeSpec("pingpong_peer", PEER_MODULE)], log_dir, lease.env())
+        graph = Graph([NodeSpec("pingpong_peer", PEER_MODULE)], log_dir, lease.env(), cpus)
 
         def roundtrip(deadline: float) -> bool:
             expected = replies[0] + 1

@@ -103,6 +103,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-episodes", type=_non_negative, default=200,
                         help="greedy evaluation episodes on unseen seeds after training, in-process (default 200; "
                              "0 skips)")
+    parser.add_argument("--no-pin", action="store_true",
+                        help="let the OS place the node processes (default: sim_node and learner_node share one CPU, "
+                             "the monitor gets the others; see fuzzy_q_ros.launcher.lockstep_placement)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
 
 
@@ -121,6 +124,8 @@ class RunRecord:
     cpu_done: tuple[int, dict[str, float]] | None = None
     """The same when the counters settled."""
     last_change: float = field(default_factory=time.monotonic)
+    placement: dict[str, frozenset[int]] = field(default_factory=dict)
+    """The CPUs each node process was pinned to ({}: placed by the OS)."""
 
     def on_episode(self, result: Any, now: float) -> None:
         self.episodes.append({
@@ -173,18 +178,21 @@ def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> d
 
 
 def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
-              progress: Callable[[RunRecord], None] | None = None) -> tuple[RunRecord, float]:
+              progress: Callable[[RunRecord], None] | None = None, *, pin: bool = True) -> tuple[RunRecord, float]:
     """Run the graph until the learner reports its budget and the counters settle; returns the record and the
-    wall time (s). A node that dies, or a graph that makes no progress for :data:`STALL_TIMEOUT_S`, raises."""
+    wall time (s). ``pin``: the node processes are placed by :func:`fuzzy_q_ros.launcher.lockstep_placement`
+    (sim and learner on one CPU), else by the OS. A node that dies, or a graph that makes no progress for
+    :data:`STALL_TIMEOUT_S`, raises."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from fuzzy_q_ros.launcher import Graph, NodeSpec
+    from fuzzy_q_ros.launcher import Graph, NodeSpec, lockstep_placement
     from msg_tools import conversions as cv
     from msg_tools.private_node import private_node
 
     specs = [NodeSpec.of(name, **overrides) for name, overrides in parameters.items()]
+    record = RunRecord()
+    record.placement = lockstep_placement(parameters) if pin else {}
     with private_node("fuzzy_q_train") as (lease, node, executor):
-        record = RunRecord()
         began = time.monotonic()
 
         def on_episode(msg: DiagnosticArray) -> None:
@@ -197,7 +205,7 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
 
         node.create_subscription(DiagnosticArray, cv.EPISODE_TOPIC, on_episode, cv.STATE_QOS)
         node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, on_diagnostics, cv.DIAGNOSTICS_QOS)
-        graph = Graph(specs, out, {**lease.env(), "PYTHONUNBUFFERED": "1"})
+        graph = Graph(specs, out, {**lease.env(), "PYTHONUNBUFFERED": "1"}, record.placement)
         shown = began
         try:
             for name in [name for name in START_ORDER if name in parameters][:-1]:
@@ -288,6 +296,7 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
         "decision_latency_ms_p50": learner.get("decision_latency_us_p50", math.nan) / 1000.0,
         "decision_latency_ms_p99": learner.get("decision_latency_us_p99", math.nan) / 1000.0,
         "cpu_us_per_step": record.cpu_us_per_step(),
+        "cpu_placement": {name: sorted(cpus) for name, cpus in record.placement.items()} or None,
         "transitions_match": sim.get("steps") == learner.get("transitions"),
         "episodes_missed_by_cli": missing,
         "counters": record.counters,
@@ -337,7 +346,7 @@ def run(args: argparse.Namespace) -> int:
             print("fuzzy_q train: live viewer at http://127.0.0.1:9090 (monitor_node's web_viewer_port)",
                   file=sys.stderr)
         try:
-            record, seconds = run_graph(out, parameters, progress)
+            record, seconds = run_graph(out, parameters, progress, pin=not args.no_pin)
         finally:
             progress.close()
         summary = summarise(args, parameters, record, seconds, steps)
