@@ -81,9 +81,10 @@ def lockstep_placement(names: Iterable[str], available: Set[int] | None = None) 
     (default: the CPUs this process may run on), every other node gets the other CPUs; ``{}`` with one CPU.
 
     In lockstep the sim and the learner take turns (each waits for the other's message), so one CPU serves both,
-    and every hand-off then wakes a thread on the CPU that is just going idle rather than on another, halted one.
-    On the 2-vCPU VM of the README a cross-CPU wake-up made the first publish of every step cost 66-92 µs against
-    16-20 µs for the next ones; sharing the CPU measured 10-20 % more steps per second and less CPU per step.
+    and the monitor's work and its middleware threads stay off it. On the 2-vCPU VM of the README this measured
+    10-20 % more steps per second and 15-25 % less CPU per step than placement by the OS; the pair on one CPU with
+    the monitor free to run anywhere gained nothing, the pair on separate CPUs about half as much. (Unplaced, the
+    first publish of each step, the one that wakes the other process, cost 66-92 µs against 16-20 µs for the next.)
     """
     cpus = sorted(os.sched_getaffinity(0) if available is None else available)
     if len(cpus) < 2:

@@ -10,9 +10,11 @@ published Twist, on ``/diagnostics``).
 Ping-pong: this process publishes a 16-beam LaserScan and waits for the Twist a peer process
 (:mod:`fuzzy_q_ros.benchmarks._pingpong_node`) sends back, with the graph's QoS and rclpy's SingleThreadedExecutor
 on both sides: the ceiling of any lockstep loop over rclpy on this machine. It runs before and after the graph
-(the median is reported), so both see the same machine load, and with the graph's placement and middleware: both
-ends on the CPU of the graph's lockstep pair (:func:`fuzzy_q_ros.launcher.lockstep_placement`; this process only
-while the ping-pong runs) and the graph's Fast DDS profile.
+(the median is reported), so both see the same machine load, with the graph's Fast DDS profile and placed by the OS:
+the machine's ceiling. Once more, in between, both ends share the CPU of the graph's lockstep pair
+(:func:`fuzzy_q_ros.launcher.lockstep_placement`; this process only while it runs), reported in the data as
+``pingpong_pinned_roundtrips_per_s``: a bare ping-pong is slower so (every hand-off a context switch on one CPU),
+the graph faster (the monitor's work and threads kept off the pair's CPU).
 """
 
 from __future__ import annotations
@@ -30,12 +32,12 @@ WARMUP_ROUNDTRIPS = 200
 REPLY_TIMEOUT_S = 1.0
 
 
-def pingpong(roundtrips: int, log_dir: Path) -> float:
-    """Round trips per second of LaserScan out, Twist back, between this process and a peer process, both on the
-    CPU of the graph's lockstep pair."""
+def pingpong(roundtrips: int, log_dir: Path, *, pin: bool = False) -> float:
+    """Round trips per second of LaserScan out, Twist back, between this process and a peer process; ``pin``: both
+    on the CPU of the graph's lockstep pair, else placed by the OS."""
     from fuzzy_q_ros.launcher import LOCKSTEP_PAIR, lockstep_placement
 
-    pair = lockstep_placement(LOCKSTEP_PAIR).get(LOCKSTEP_PAIR[0])
+    pair = lockstep_placement(LOCKSTEP_PAIR).get(LOCKSTEP_PAIR[0]) if pin else None
     previous = os.sched_getaffinity(0)
     if pair:
         os.sched_setaffinity(0, pair)
@@ -126,6 +128,7 @@ def run(quick: bool) -> dict:
     with tempfile.TemporaryDirectory(prefix="fuzzy_q_bench_graph_") as directory:
         out = Path(directory)
         before = pingpong(roundtrips, out)
+        pinned = pingpong(roundtrips, out, pin=True)
         graph = train_graph(steps, out)
         after = pingpong(roundtrips, out)
     pingpongs = [before, after]
@@ -137,5 +140,6 @@ def run(quick: bool) -> dict:
         "decision_latency_ms_p50": graph["decision_latency_ms_p50"],
         "decision_latency_ms_p99": graph["decision_latency_ms_p99"],
     }
-    return {"metrics": metrics, "data": {**graph, "pingpong_runs": pingpongs, "roundtrips": roundtrips,
-                                         "steps": steps}}
+    data = {**graph, "pingpong_runs": pingpongs, "pingpong_pinned_roundtrips_per_s": pinned,
+            "roundtrips": roundtrips, "steps": steps}
+    return {"metrics": metrics, "data": data}
