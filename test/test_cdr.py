@@ -22,8 +22,8 @@ from fuzzy_q_ros.errors import FuzzyQError
 from msg_tools import cdr
 from msg_tools import conversions as cv
 
-texts = st.text(st.characters(exclude_characters="\x00"), max_size=12)
-"""ROS strings: C strings, so no NUL (rclpy cuts a Python string at its first one)."""
+texts = st.text(st.characters(codec="utf-8", exclude_characters="\x00"), max_size=12)
+"""ROS strings: UTF-8 C strings, so no NUL (rclpy cuts a Python string at its first one) and no lone surrogate."""
 float32s = st.floats(width=32)
 float32_arrays = arrays(np.float32, st.integers(0, 20), elements=float32s)
 stamps = st.tuples(st.integers(-(2**31), 2**31 - 1), st.integers(0, 2**32 - 1))
