@@ -142,11 +142,32 @@ def ring_angles(beams: int) -> tuple[float, float]:
     return -math.pi, 2.0 * math.pi / beams
 
 
-def _scan_values(ranges: ArrayLike) -> np.ndarray:
+def _ring_scan(ranges: ArrayLike, *, angle_min: float, angle_increment: float, range_min: float, range_max: float,
+               stamp_ns: int, scan_time: float, frame_id: str) -> cdr.ScanFields:
+    """The fields of the scan :func:`encode_scan` and :func:`serialize_scan` describe (arguments checked)."""
     values = np.asarray(ranges, dtype=np.float32)
     if values.ndim != 1 or values.size == 0:
         raise FuzzyQError(f"scan ranges must be a non-empty 1-D array, got shape {values.shape}")
-    return values
+    angle_max = angle_min + angle_increment * (values.size - 1)
+    return cdr.ScanFields(*stamp_parts(stamp_ns), frame_id, angle_min, angle_max, angle_increment, 0.0, scan_time,
+                          range_min, range_max, values, _NO_INTENSITIES)
+
+
+def scan_message(fields: cdr.ScanFields) -> LaserScan:
+    """The LaserScan of ``fields`` (the inverse of :func:`scan_fields` for a message)."""
+    msg = LaserScan()
+    msg.header.stamp = Time(sec=fields.stamp_sec, nanosec=fields.stamp_nanosec)
+    msg.header.frame_id = fields.frame_id
+    msg.angle_min = float(fields.angle_min)
+    msg.angle_max = float(fields.angle_max)
+    msg.angle_increment = float(fields.angle_increment)
+    msg.time_increment = float(fields.time_increment)
+    msg.scan_time = float(fields.scan_time)
+    msg.range_min = float(fields.range_min)
+    msg.range_max = float(fields.range_max)
+    msg.ranges = array.array("f", np.asarray(fields.ranges, dtype=np.float32).tobytes())
+    msg.intensities = array.array("f", np.asarray(fields.intensities, dtype=np.float32).tobytes())
+    return msg
 
 
 def encode_scan(
@@ -161,18 +182,8 @@ def encode_scan(
     frame_id: str = ROBOT_FRAME,
 ) -> LaserScan:
     """(K,) ranges in m (``+inf`` for no return, REP 117) as a LaserScan; ``angle_max`` follows from K."""
-    values = _scan_values(ranges)
-    msg = LaserScan()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = frame_id
-    msg.angle_min = float(angle_min)
-    msg.angle_increment = float(angle_increment)
-    msg.angle_max = float(angle_min + angle_increment * (values.size - 1))
-    msg.scan_time = float(scan_time)
-    msg.range_min = float(range_min)
-    msg.range_max = float(range_max)
-    msg.ranges = array.array("f", values.tobytes())
-    return msg
+    return scan_message(_ring_scan(ranges, angle_min=angle_min, angle_increment=angle_increment, range_min=range_min,
+                                   range_max=range_max, stamp_ns=stamp_ns, scan_time=scan_time, frame_id=frame_id))
 
 
 def serialize_scan(
@@ -187,10 +198,9 @@ def serialize_scan(
     frame_id: str = ROBOT_FRAME,
 ) -> bytes:
     """The serialized LaserScan that :func:`encode_scan` builds from the same arguments."""
-    values = _scan_values(ranges)
-    angle_max = angle_min + angle_increment * (values.size - 1)
-    return cdr.laser_scan(cdr.ScanFields(*stamp_parts(stamp_ns), frame_id, angle_min, angle_max, angle_increment, 0.0,
-                                         scan_time, range_min, range_max, values, _NO_INTENSITIES))
+    return cdr.laser_scan(_ring_scan(ranges, angle_min=angle_min, angle_increment=angle_increment,
+                                     range_min=range_min, range_max=range_max, stamp_ns=stamp_ns,
+                                     scan_time=scan_time, frame_id=frame_id))
 
 
 def scan_fields(msg: LaserScan | bytes) -> cdr.ScanFields:
@@ -243,33 +253,27 @@ class Goal(NamedTuple):
     stamp_ns: int
 
 
-def _goal_values(bearing: float, distance: float) -> tuple[float, float]:
+def _goal_scan(bearing: float, distance: float, range_max: float, stamp_ns: int, frame_id: str) -> cdr.ScanFields:
+    """The fields of the one-beam goal scan :func:`encode_goal` and :func:`serialize_goal` describe (checked)."""
     if not (math.isfinite(bearing) and math.isfinite(distance) and distance >= 0.0):
         raise FuzzyQError(f"goal bearing must be finite and distance finite >= 0, got {bearing}, {distance}")
-    return float(bearing), float(distance)
+    bearing = float(bearing)
+    return cdr.ScanFields(*stamp_parts(stamp_ns), frame_id, bearing, bearing, 0.0, 0.0, 0.0, 0.0, range_max,
+                          np.array((distance,), dtype=np.float32), _NO_INTENSITIES)
 
 
 def encode_goal(
     bearing: float, distance: float, *, range_max: float, stamp_ns: int, frame_id: str = ROBOT_FRAME
 ) -> LaserScan:
     """The goal as a one-beam LaserScan: ``angle_min = angle_max = bearing``, ``ranges[0] = distance``."""
-    bearing, distance = _goal_values(bearing, distance)
-    msg = LaserScan()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = frame_id
-    msg.angle_min = msg.angle_max = bearing
-    msg.range_max = float(range_max)
-    msg.ranges = array.array("f", (distance,))
-    return msg
+    return scan_message(_goal_scan(bearing, distance, range_max, stamp_ns, frame_id))
 
 
 def serialize_goal(
     bearing: float, distance: float, *, range_max: float, stamp_ns: int, frame_id: str = ROBOT_FRAME
 ) -> bytes:
     """The serialized LaserScan that :func:`encode_goal` builds from the same arguments."""
-    bearing, distance = _goal_values(bearing, distance)
-    return cdr.laser_scan(cdr.ScanFields(*stamp_parts(stamp_ns), frame_id, bearing, bearing, 0.0, 0.0, 0.0, 0.0,
-                                         range_max, np.array((distance,), dtype=np.float32), _NO_INTENSITIES))
+    return cdr.laser_scan(_goal_scan(bearing, distance, range_max, stamp_ns, frame_id))
 
 
 def decode_goal(msg: LaserScan | bytes | cdr.ScanFields) -> Goal:

@@ -190,8 +190,7 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
     from msg_tools.private_node import private_node
 
     specs = [NodeSpec.of(name, **overrides) for name, overrides in parameters.items()]
-    record = RunRecord()
-    record.placement = lockstep_placement(parameters) if pin else {}
+    record = RunRecord(placement=lockstep_placement(parameters) if pin else {})
     with private_node("fuzzy_q_train") as (lease, node, executor):
         began = time.monotonic()
 
