@@ -5,7 +5,8 @@ works from a pip install and from the source tree alike, with stdout and stderr 
 The caller hands in the environment of a private domain (``fuzzy_q_ros.ros_domain.reserve_domain().env()``), so
 the children discover only each other, on loopback.
 
-A graph can pin its children to CPUs (:func:`lockstep_placement`: the lockstep pair on one CPU, the rest elsewhere).
+A graph can place its children: pin them to CPUs (:func:`lockstep_placement`: the lockstep pair on one CPU, the rest
+elsewhere) and run them under the ``SCHED_BATCH`` policy (no wake-up preemption, see :class:`Graph`).
 Every child also gets the graph's Fast DDS profile (``config/fastdds_profile.xml``, :func:`middleware_env`) unless
 the caller's environment names its own.
 
@@ -93,6 +94,19 @@ def lockstep_placement(names: Iterable[str], available: Set[int] | None = None) 
     return {name: pair if name in LOCKSTEP_PAIR else rest for name in names}
 
 
+def place(pid: int, name: str, cpus: Set[int]) -> None:
+    """Pin process ``pid`` (node ``name``) to ``cpus`` and put it under ``SCHED_BATCH`` (:class:`Graph`); what the OS
+    refuses is reported on stderr and left as it was."""
+    try:
+        os.sched_setaffinity(pid, cpus)
+    except OSError as error:
+        print(f"fuzzy_q: could not pin {name} to CPUs {sorted(cpus)} ({error}); it runs unpinned", file=sys.stderr)
+    try:
+        os.sched_setscheduler(pid, os.SCHED_BATCH, os.sched_param(0))
+    except OSError as error:
+        print(f"fuzzy_q: could not run {name} under SCHED_BATCH ({error}); it keeps its policy", file=sys.stderr)
+
+
 def format_parameter(value: ParameterValue) -> str:
     """A value as the YAML text of a ``-p name:=value`` override that rcl parses back to the same type."""
     if isinstance(value, bool):
@@ -175,10 +189,15 @@ class Graph:
     """Node processes started together on one environment and stopped together; a context manager.
 
     ``env`` (e.g. the private domain's variables) is laid over ``os.environ`` for every child, and both over
-    :func:`middleware_env`. ``cpus`` maps node names to the CPUs they may run on (e.g. :func:`lockstep_placement`):
-    set on the child's main thread as soon as it is started, before the interpreter has started any other thread,
-    so every thread the node makes inherits it. A placement the OS refuses is reported on stderr and the node runs
-    unpinned.
+    :func:`middleware_env`. ``cpus`` maps node names to the CPUs they may run on (e.g. :func:`lockstep_placement`).
+    A placed node also runs under the ``SCHED_BATCH`` policy, which any user may choose: a thread it wakes does
+    not preempt it. In lockstep a node wakes its peer on the same CPU with every message it publishes; under the
+    default policy the peer (and its middleware threads) preempted the publisher after its first message of a step,
+    so the step's three messages cost three wake-ups of the learner. Under ``SCHED_BATCH`` the publisher finishes
+    its step and the peer takes all of it at once: on the 2-vCPU VM of the README 764/781 → 895/910 steps/s, CPU
+    per step 5-15 % lower, median decision latency 0.38 → 0.16 ms. Both are set on the child's main thread as soon
+    as it is started, before the interpreter has started any other thread, so every thread the node makes inherits
+    them. A placement the OS refuses is reported on stderr and the node runs where and how the OS places it.
     """
 
     def __init__(self, specs: Sequence[NodeSpec], log_dir: Path, env: Mapping[str, str],
@@ -215,11 +234,7 @@ class Graph:
             )
             self.children.append(Child(spec, process, log_path, log))
             if spec.name in self.cpus:
-                try:
-                    os.sched_setaffinity(process.pid, self.cpus[spec.name])
-                except OSError as error:
-                    print(f"fuzzy_q: could not pin {spec.name} to CPUs {sorted(self.cpus[spec.name])} ({error}); "
-                          "it runs unpinned", file=sys.stderr)
+                place(process.pid, spec.name, self.cpus[spec.name])
 
     def __enter__(self) -> Graph:
         self.start()

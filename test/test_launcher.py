@@ -194,7 +194,7 @@ def test_lockstep_placement_puts_sim_and_learner_on_one_cpu_and_the_rest_elsewhe
     assert not here or here["sim_node"] | here["monitor_node"] == os.sched_getaffinity(0)
 
 
-def test_a_graph_pins_its_children_and_every_thread_they_start(tmp_path: Path) -> None:
+def test_a_graph_places_its_children_and_every_thread_they_start(tmp_path: Path) -> None:
     import time
 
     cpu = max(os.sched_getaffinity(0))
@@ -208,3 +208,5 @@ def test_a_graph_pins_its_children_and_every_thread_they_start(tmp_path: Path) -
         threads = [int(task.name) for task in tasks.iterdir()]
         assert len(threads) >= 4, "rclpy and Fast DDS start their threads"
         assert all(os.sched_getaffinity(tid) == {cpu} for tid in threads)
+        assert all(os.sched_getscheduler(tid) == os.SCHED_BATCH for tid in threads)
+    assert os.sched_getscheduler(0) != os.SCHED_BATCH, "the launcher itself keeps its policy"

@@ -12,7 +12,8 @@ Ping-pong: this process publishes a 16-beam LaserScan and waits for the Twist a 
 on both sides: the ceiling of any lockstep loop over rclpy on this machine. It runs before and after the graph
 (the median is reported), so both see the same machine load, with the graph's Fast DDS profile and placed by the OS:
 the machine's ceiling. Once more, in between, both ends share the CPU of the graph's lockstep pair
-(:func:`fuzzy_q_ros.launcher.lockstep_placement`; this process only while it runs), reported in the data as
+(:func:`fuzzy_q_ros.launcher.lockstep_placement`, under ``SCHED_BATCH`` like the graph's nodes; this process only
+while it runs), reported in the data as
 ``pingpong_pinned_roundtrips_per_s``: a bare ping-pong is slower so (every hand-off a context switch on one CPU),
 the graph faster (the monitor's work and threads kept off the pair's CPU).
 """
@@ -34,17 +35,19 @@ REPLY_TIMEOUT_S = 1.0
 
 def pingpong(roundtrips: int, log_dir: Path, *, pin: bool = False) -> float:
     """Round trips per second of LaserScan out, Twist back, between this process and a peer process; ``pin``: both
-    on the CPU of the graph's lockstep pair, else placed by the OS."""
-    from fuzzy_q_ros.launcher import LOCKSTEP_PAIR, lockstep_placement
+    on the CPU of the graph's lockstep pair and under ``SCHED_BATCH`` (:func:`fuzzy_q_ros.launcher.place`), else
+    placed by the OS."""
+    from fuzzy_q_ros.launcher import LOCKSTEP_PAIR, lockstep_placement, place
 
     pair = lockstep_placement(LOCKSTEP_PAIR).get(LOCKSTEP_PAIR[0]) if pin else None
-    previous = os.sched_getaffinity(0)
+    previous = os.sched_getaffinity(0), os.sched_getscheduler(0)
     if pair:
-        os.sched_setaffinity(0, pair)
+        place(0, "the ping-pong driver", pair)
     try:
         return _pingpong(roundtrips, log_dir, {"pingpong_peer": pair} if pair else None)
     finally:
-        os.sched_setaffinity(0, previous)
+        os.sched_setaffinity(0, previous[0])
+        os.sched_setscheduler(0, previous[1], os.sched_param(0))
 
 
 def _pingpong(roundtrips: int, log_dir: Path, cpus: dict | None) -> float:
