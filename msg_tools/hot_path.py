@@ -8,6 +8,8 @@ set made once and refilled with handles, and takes and dispatches every ready me
 wake-up. The same wait set also holds the node's other subscriptions, timers, services and clients; only when one of
 them is ready (a timer due, a ``ros2 param`` request, a rare message), and otherwise every ``housekeeping_period``
 seconds (QoS event handlers, guard conditions), a ``SingleThreadedExecutor`` runs every ready callback of the node.
+Such a run costs about 1.6 ms here (the executor collects every entity of the node twice), so the period is a
+second: at 0.1 s it took 1.7 % of a lockstep node's time; a QoS event is then handled within a second.
 
 A node marks its hot subscriptions by creating them in a :class:`HotCallbackGroup`. Under any ordinary executor the
 group behaves like a reentrant one and the node works as usual (in-process tests spin nodes that way); :func:`spin`
@@ -29,7 +31,7 @@ from rclpy.signals import SignalHandlerGuardCondition
 
 from fuzzy_q_ros.errors import FuzzyQError
 
-HOUSEKEEPING_PERIOD_S = 0.1
+HOUSEKEEPING_PERIOD_S = 1.0
 SIGNAL_THREAD_TIMEOUT_S = 1.0
 SIGNAL_THREAD_POLL_S = 0.001
 
