@@ -6,7 +6,8 @@ learned: the full :class:`~fuzzy_q_ros.rule_base.RuleBase` (consequent tensor q)
 
 * ``n_actions`` (int, U) and ``action_value(u) -> float``, the continuous action of discrete action u;
 * ``firing(state (N,)) -> firing``: an opaque object describing which rules fire at the state and how strongly
-  (for the full rule base the 2^N flat rule indices and strengths ∏μ); computed once per state and reused;
+  (for the full rule base the flat indices and strengths ∏μ of the at most 2^N rules of non-zero strength);
+  computed once per state and reused;
 * ``q_values(firing) -> (U,)``: Q̃(s, A_u) for all u, eq. 6;
 * ``td_update(firing, u, td_error, step)``: add α · ∏μ · μ_u(a) · td_error to every parameter the firing touches,
   eq. 7, with α from the :class:`StepSize` (the value function owns any per-parameter visit counts);
@@ -293,7 +294,7 @@ class FuzzyQLearner:
         s and s' are states (N,) or their :class:`Evaluation` (then neither is fired again, and Q̃(s, ·) is reused
         when no update came since it was computed). ``terminated``: s' is terminal, no bootstrap. ``truncated``: the
         episode stops at s' for a time limit, bootstrapped. Either ends the episode (counter, traces). Cost: at most
-        two firings, two Q̃ evaluations and one update of the 2^N firing rules (times the number of live trace
+        two firings, two Q̃ evaluations and one update of the (at most 2^N) firing rules (times the number of live trace
         entries when λ > 0).
         """
         if not 0 <= action < self.value_function.n_actions:

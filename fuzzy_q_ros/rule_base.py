@@ -106,7 +106,7 @@ class RuleBase:
         return float(self.action_partition.centres[action])
 
     def firing(self, state: np.ndarray) -> Firing:
-        """The 2^N rules firing at ``state`` (N,), see :meth:`Antecedents.firing`."""
+        """The rules firing at ``state`` (N,), at most 2^N, see :meth:`Antecedents.firing`."""
         return self.antecedents.firing(state)
 
     def q_values(self, firing: Firing) -> np.ndarray:

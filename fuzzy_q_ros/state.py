@@ -30,7 +30,8 @@ with it 93.6 % (5.8 % collisions) and [0, 0.4, 1.5] with it **96.8 %** (3.2 % co
 success, 1000-episode window, best 94.9 %, lowest over the last 20 % of steps 92.8 %), 95.7 % on the seeds
 2·10^6 + i, 92 % with 8 obstacles (seeds 3·10^6 + i), 79 % on the unseen `cluttered` layout; the straight
 policy 36–39 %. The rule base has
-3^8·4·5 = 131,220 state rules × 16 actions ≈ 2.1 M consequents of which 2^10 = 1024 rules fire per step.
+3^8·4·5 = 131,220 state rules × 16 actions ≈ 2.1 M consequents of which at most 2^10 = 1024 rules fire per
+step (44 on average in training: most sectors sit at the "free" core).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Eq. 5/6 inference: sparse 2^N firing rules vs the dense tensor-product form, exactness for multilinear functions."""
+"""Eq. 5/6 inference: the sparse firing rules vs the dense tensor-product form, exactness for multilinear functions."""
 
 from __future__ import annotations
 
@@ -27,6 +27,16 @@ def random_states(rng: np.random.Generator, rule_base: RuleBase, count: int, mar
     return rng.uniform(low, high, size=(count, len(low)))
 
 
+def snapped_states(rng: np.random.Generator, rule_base: RuleBase, count: int) -> np.ndarray:
+    """:func:`random_states` with each component moved onto a random core of its partition with probability 1/2
+    (the states a navigation task meets: free sectors clamp to the outer core)."""
+    states = random_states(rng, rule_base, count)
+    for d, partition in enumerate(rule_base.partitions):
+        snap = rng.random(count) < 0.5
+        states[snap, d] = rng.choice(partition.centres, size=int(snap.sum()))
+    return states
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.integers(2, 5), min_size=1, max_size=5), st.integers(2, 4), st.integers(0, 2**32 - 1))
 def test_sparse_and_dense_inference_agree(sizes: list[int], n_actions: int, seed: int) -> None:
@@ -45,17 +55,24 @@ def test_sparse_and_dense_inference_agree(sizes: list[int], n_actions: int, seed
 def test_firing_rules_are_the_support_of_the_dense_strengths(sizes: list[int], seed: int) -> None:
     rng = np.random.default_rng(seed)
     rule_base = random_rule_base(rng, tuple(sizes), 2)
-    state = random_states(rng, rule_base, 1)[0]
+    state = snapped_states(rng, rule_base, 1)[0]
     firing = rule_base.firing(state)
-    dense = dense_firing_strengths(rule_base.antecedents.memberships(state)).ravel()
-    assert firing.rows.shape == firing.strengths.shape == (2 ** len(sizes),)
+    memberships = rule_base.antecedents.memberships(state)
+    dense = dense_firing_strengths(memberships).ravel()
+    between = sum(int(np.count_nonzero(m) == 2) for m in memberships)
+    assert firing.rows.shape == firing.strengths.shape == (2**between,)
     assert np.unique(firing.rows).size == firing.rows.size
+    assert (firing.strengths > 0.0).all()
     np.testing.assert_allclose(firing.strengths, dense[firing.rows], rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(np.delete(dense, firing.rows), 0.0, atol=0)
     np.testing.assert_allclose(firing.strengths.sum(), 1.0, atol=1e-12)
     rows, strengths = rule_base.antecedents.firing_batch(state[None])
-    np.testing.assert_array_equal(rows[0], firing.rows)
-    np.testing.assert_allclose(strengths[0], firing.strengths, rtol=1e-13, atol=1e-15)
+    support = strengths[0] > 0.0
+    order = np.argsort(firing.rows)
+    np.testing.assert_array_equal(np.sort(rows[0][support]), firing.rows[order])
+    np.testing.assert_allclose(strengths[0][support][np.argsort(rows[0][support])], firing.strengths[order],
+                               rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(rule_base.q_values_at(state), rule_base.dense_q_values(state), rtol=0, atol=1e-12)
 
 
 @settings(max_examples=25, deadline=None)
@@ -100,7 +117,7 @@ def test_repeated_states_reuse_the_firing_and_new_states_do_not() -> None:
     state[0] = 1.0 - state[0]
     moved = antecedents.firing(state)
     assert moved is not first
-    np.testing.assert_array_equal(moved.rows, antecedents.firing_batch(state[None])[0][0])
+    np.testing.assert_array_equal(np.sort(moved.rows), np.sort(antecedents.firing_batch(state[None])[0][0]))
 
 
 def test_bad_states_and_rule_bases_are_rejected() -> None:
