@@ -92,7 +92,8 @@ class Antecedents:
         self.corners = ((np.arange(2**n)[:, None] >> np.arange(n - 1, -1, -1)) & 1).astype(np.int64)
         self.corner_offsets = self.corners @ self.strides
         self._corner_pick = (2 * self._dims + self.corners).astype(np.intp)
-        self._corner_bits = self.corners.astype(bool)
+        self._corner_select = np.zeros((2**n, 2 * n))
+        np.put_along_axis(self._corner_select, self._corner_pick, 1.0, axis=1)
         self._state_shape = (n,)
         self._zeros = np.zeros(n)
         self._recent: dict[bytes, Firing] = {}
@@ -124,10 +125,14 @@ class Antecedents:
         weight t = μ_{k+1} (μ_k = 1 - t). A dimension with t = 0 or t = 1 (x at a core) fires one set: it adds its
         stride to the base row when t = 1 and nothing else. Over the k dimensions with 0 < t < 1 the 2^k corners are
         the last k columns of the first 2^k rows of the (2^N, N) corner table (the first of them most significant,
-        like the rows of the full table): the strengths are the products of t or 1 - t along each corner's row, the
-        rows ``base`` plus the corners' offsets. No rule of zero strength is returned, so at the cores the one
-        strength is exactly 1 and tabular Q-learning is reproduced bit for bit; elsewhere the relative rounding is
-        O(k·eps). Cost: O(N·I_max) for the cells, O(2^k·k) for the strengths, about ten numpy calls.
+        like the rows of the full table): the rows are ``base`` plus the corners' offsets, the strengths the products
+        of t or 1 - t along each corner, taken in the log domain as one matrix-vector product, exp(S @ log(pair)),
+        with S the matching (2^k, 2k) block of the precomputed 0/1 selection of each corner's weights (4x cheaper in
+        numpy than the products at k = 9, no dearer at k = 3; at k = N the rows are the precomputed corner offsets,
+        as fast as evaluating the whole cell). No rule of zero strength is returned, so at the cores
+        the one strength is exactly 1 (exp of an empty sum) and tabular Q-learning is reproduced bit for bit;
+        elsewhere the relative rounding is O(k·eps). Cost: O(N·I_max) for the cells, O(2^k·k) for the strengths,
+        about a dozen numpy calls.
 
         The last :data:`RECENT_FIRINGS` firings are kept by state value, so a caller that asks again for a state it
         already fired (a learning loop that hands over s' as the next s by value) gets the same object back for a
@@ -144,14 +149,20 @@ class Antecedents:
         lower = (self._interior <= x[:, None]).sum(axis=1)
         cell = lower + self._cell_offsets
         upper = (x - self._centres_flat.take(cell)) / self._widths_flat.take(cell)
-        at_upper = upper == 1.0
-        between = np.flatnonzero((upper > 0.0) & ~at_upper)
-        k = between.size
+        between = [d for d, weight in enumerate(upper.tolist()) if 0.0 < weight < 1.0]
+        k = len(between)
         n = self._state_shape[0]
-        t = upper.take(between)
-        strengths = np.where(self._corner_bits[: 1 << k, n - k :], t, 1.0 - t).prod(axis=1)
-        rows = self.corners[: 1 << k, n - k :] @ self.strides.take(between)
-        rows += (lower + at_upper) @ self.strides
+        pair = np.empty((k, 2))
+        pair[:, 1] = upper if k == n else upper.take(between)
+        np.subtract(1.0, pair[:, 1], out=pair[:, 0])
+        np.log(pair, out=pair)
+        strengths = self._corner_select[: 1 << k, 2 * (n - k) :] @ pair.ravel()
+        np.exp(strengths, out=strengths)
+        if k == n:
+            rows = self.corner_offsets + lower @ self.strides
+        else:
+            rows = self.corners[: 1 << k, n - k :] @ self.strides.take(between)
+            rows += (lower + (upper == 1.0)) @ self.strides
         firing = Firing(rows, strengths, lower, upper)
         if len(self._recent) >= RECENT_FIRINGS:
             del self._recent[next(iter(self._recent))]
