@@ -105,7 +105,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "0 skips)")
     parser.add_argument("--no-pin", action="store_true",
                         help="let the OS place the node processes (default: sim_node and learner_node share one CPU, "
-                             "the monitor gets the others; see fuzzy_q_ros.launcher.lockstep_placement)")
+                             "the monitor gets the others, all under SCHED_BATCH; see "
+                             "fuzzy_q_ros.launcher.lockstep_placement)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
 
 
@@ -181,8 +182,8 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
               progress: Callable[[RunRecord], None] | None = None, *, pin: bool = True) -> tuple[RunRecord, float]:
     """Run the graph until the learner reports its budget and the counters settle; returns the record and the
     wall time (s). ``pin``: the node processes are placed by :func:`fuzzy_q_ros.launcher.lockstep_placement`
-    (sim and learner on one CPU), else by the OS. A node that dies, or a graph that makes no progress for
-    :data:`STALL_TIMEOUT_S`, raises."""
+    (sim and learner on one CPU, all under SCHED_BATCH: :class:`fuzzy_q_ros.launcher.Graph`), else by the OS. A
+    node that dies, or a graph that makes no progress for :data:`STALL_TIMEOUT_S`, raises."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     from fuzzy_q_ros.launcher import Graph, NodeSpec, lockstep_placement
