@@ -10,8 +10,8 @@ membership 1). Two forms are implemented:
   state in every dimension that is at a core is ``base``; the 2^k corner offsets over the k in-between dimensions
   are ``corners @ strides`` restricted to them (``corners`` the precomputed (2^N, N) 0/1 table). A state costs
   O(N·I_max) comparisons, O(2^k·k) multiplications for the strengths and O(2^k·U) for Q̃(s, ·), independent of
-  the number of sets per dimension. On the navigation task (N = 10, training) k is 4.6 on average and 2^k 44:
-  44 firing rules per step instead of 1024.
+  the number of sets per dimension. On the navigation task (N = 10) a training step fires 44 rules on average
+  (k is 4.6 on average) instead of 2^10 = 1024.
 * **dense** (:func:`dense_q_values`): the tensor-product form q ×_1 m_1 … ×_N m_N of §3.1, cost O(∏ I_n · U).
   It is the check of the sparse form and the baseline of ``fuzzy_q bench step``.
 """
@@ -129,10 +129,9 @@ class Antecedents:
         of t or 1 - t along each corner, taken in the log domain as one matrix-vector product, exp(S @ log(pair)),
         with S the matching (2^k, 2k) block of the precomputed 0/1 selection of each corner's weights (4x cheaper in
         numpy than the products at k = 9, no dearer at k = 3; at k = N the rows are the precomputed corner offsets,
-        as fast as evaluating the whole cell). No rule of zero strength is returned, so at the cores
-        the one strength is exactly 1 (exp of an empty sum) and tabular Q-learning is reproduced bit for bit;
-        elsewhere the relative rounding is O(k·eps). Cost: O(N·I_max) for the cells, O(2^k·k) for the strengths,
-        about a dozen numpy calls.
+        as fast as evaluating the whole cell). No rule of zero strength is returned, so at the cores the one strength
+        is exactly 1 (exp of an empty sum) and tabular Q-learning is reproduced bit for bit; elsewhere the relative
+        rounding is O(k·eps). Cost: O(N·I_max) for the cells, O(2^k·k) for the strengths, about a dozen numpy calls.
 
         The last :data:`RECENT_FIRINGS` firings are kept by state value, so a caller that asks again for a state it
         already fired (a learning loop that hands over s' as the next s by value) gets the same object back for a
