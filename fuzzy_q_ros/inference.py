@@ -18,6 +18,7 @@ membership 1). Two forms are implemented:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -95,7 +96,6 @@ class Antecedents:
         self._corner_select = np.zeros((2**n, 2 * n))
         np.put_along_axis(self._corner_select, self._corner_pick, 1.0, axis=1)
         self._state_shape = (n,)
-        self._zeros = np.zeros(n)
         self._recent: dict[bytes, Firing] = {}
 
     @property
@@ -138,7 +138,7 @@ class Antecedents:
         dict look-up. The returned arrays are shared: treat them as read-only.
         """
         x = np.asarray(state, dtype=np.float64)
-        if x.shape != self._state_shape or x.dot(self._zeros) != 0.0:
+        if x.shape != self._state_shape or not all(map(math.isfinite, x.tolist())):
             x = self.check_states(x, batched=False)
         key = x.tobytes()
         recent = self._recent.get(key)
