@@ -13,8 +13,8 @@ primitive aligned to its size relative to the end of the header; a string is a u
 UTF-8 bytes and the NUL; a sequence a uint32 count and its elements. Padding is written as zeros. The readers return
 plain field tuples for :mod:`msg_tools.conversions` to validate; a buffer that is truncated, has another
 encapsulation, holds counts beyond its end or a string that is not NUL-terminated UTF-8 raises
-:class:`~fuzzy_q_ros.errors.FuzzyQError`. ``test/test_cdr.py`` checks both directions against
-``rclpy.serialization``.
+:class:`MalformedMessageError` (a :class:`~fuzzy_q_ros.errors.FuzzyQError`). ``test/test_cdr.py`` checks both
+directions against ``rclpy.serialization``.
 """
 
 from __future__ import annotations
@@ -36,6 +36,10 @@ _TWIST = struct.Struct("<6d")
 _STAMP = struct.Struct("<iI")
 _U32 = {"<": struct.Struct("<I"), ">": struct.Struct(">I")}
 _struct = functools.lru_cache(maxsize=None)(struct.Struct)
+
+
+class MalformedMessageError(FuzzyQError):
+    """A buffer that is not the serialized form of the message type it was read as."""
 
 
 class ScanFields(NamedTuple):
@@ -154,14 +158,15 @@ class _Reader:
         elif head == HEADER_BE:
             self.order = ">"
         else:
-            raise FuzzyQError(f"{kind}: not a plain CDR message (encapsulation header {head.hex(' ') or 'missing'})")
+            header = head.hex(" ") or "missing"
+            raise MalformedMessageError(f"{kind}: not a plain CDR message (encapsulation header {header})")
         self.u32 = _U32[self.order].unpack_from
         self.data = data
         self.end = len(data)
         self.pos = _ORIGIN
 
-    def _truncated(self) -> FuzzyQError:
-        return FuzzyQError(f"message truncated at byte {self.pos} of {self.end}")
+    def _truncated(self) -> MalformedMessageError:
+        return MalformedMessageError(f"message truncated at byte {self.pos} of {self.end}")
 
     def unpack(self, fmt: str, size: int) -> tuple:
         """The primitives of ``fmt``, the first aligned to ``size`` (the rest need no padding)."""
@@ -181,7 +186,8 @@ class _Reader:
         (n,) = self.u32(self.data, pos)
         self.pos = pos + 4
         if n * element_size > self.end - self.pos:
-            raise FuzzyQError(f"a sequence of {n} elements does not fit in the {self.end - self.pos} bytes left")
+            left = self.end - self.pos
+            raise MalformedMessageError(f"a sequence of {n} elements does not fit in the {left} bytes left")
         return n
 
     def strings(self, n: int) -> list[str]:
@@ -196,11 +202,11 @@ class _Reader:
             pos += 4
             stop = pos + size
             if size == 0 or stop > end or data[stop - 1] != 0:
-                raise FuzzyQError(f"the string at byte {pos - 4} is not NUL-terminated within the message")
+                raise MalformedMessageError(f"the string at byte {pos - 4} is not NUL-terminated within the message")
             try:
                 texts.append(data[pos:stop - 1].decode())
             except UnicodeDecodeError as error:
-                raise FuzzyQError(f"the string at byte {pos - 4} is not UTF-8: {error}") from None
+                raise MalformedMessageError(f"the string at byte {pos - 4} is not UTF-8: {error}") from None
             pos = stop
         self.pos = pos
         return texts

@@ -14,9 +14,9 @@ Modes (parameter ``mode``):
 
 - ``lockstep``: one step per received command. The first observation is published once at start-up (state topics
   are TRANSIENT_LOCAL, so a learner that joins later still gets it). A command received after a terminal step starts
-  the next episode: its velocity is ignored and the reset observation is published. A rejected (non-finite) command
+  the next episode: its velocity is ignored and the reset observation is published. A rejected command
   still produces exactly one step, with zero velocity, so the learner is never deadlocked; it is logged (throttled)
-  and counted.
+  and counted (``rejected_non_finite``, or ``rejected_malformed`` for a serialized command that is not a Twist).
 - ``realtime``: a timer at the control rate steps the world with the last command (zero until one arrives, zero
   after a rejected one); after a terminal step the next tick resets.
 
@@ -39,6 +39,7 @@ from visualization_msgs.msg import MarkerArray
 from fuzzy_q_ros.errors import FuzzyQError
 from msg_tools import conversions as cv
 from msg_tools import hot_path
+from msg_tools.cdr import MalformedMessageError
 from sim_node.layouts import Layout
 from sim_node.world import OBSTACLE_HEIGHT, World, WorldConfig
 
@@ -46,7 +47,8 @@ MODES = ("lockstep", "realtime")
 DIAGNOSTICS_PERIOD_S = 1.0
 NODE_NAME = "sim_node"
 DEFAULT_POSE_EVERY_N_STEPS = 5
-COUNTERS = ("commands", "rejected_non_finite", "clamped", "steps", "episodes", "goal", "collision", "timeout")
+COUNTERS = ("commands", "rejected_non_finite", "rejected_malformed", "clamped", "steps", "episodes", "goal",
+            "collision", "timeout")
 
 
 def arena_of(layout: Layout, walls: tuple, goal_radius: float) -> cv.Arena:
@@ -114,7 +116,8 @@ class SimNode(Node):
         try:
             command = tuple(cv.decode_velocity(msg))
         except FuzzyQError as error:
-            self.counters["rejected_non_finite"] += 1
+            reason = "malformed" if isinstance(error, MalformedMessageError) else "non_finite"
+            self.counters[f"rejected_{reason}"] += 1
             self.get_logger().warning(f"rejected /cmd_vel, holding still: {error}", throttle_duration_sec=1.0)
             command = (0.0, 0.0, 0.0)
         if self.mode == "lockstep":

@@ -128,7 +128,7 @@ def test_every_truncation_is_rejected(kind: str) -> None:
     data = serialize_message(msg)
     read(data)
     for end in range(len(data)):
-        with pytest.raises(FuzzyQError):
+        with pytest.raises(cdr.MalformedMessageError):
             read(data[:end])
 
 
@@ -141,7 +141,7 @@ def test_arbitrary_bytes_raise_only_fuzzy_q_errors(data: bytes) -> None:
 
 
 def test_malformed_buffers_name_the_reason() -> None:
-    with pytest.raises(FuzzyQError, match="not a plain CDR message"):
+    with pytest.raises(cdr.MalformedMessageError, match="not a plain CDR message"):
         cdr.read_twist(b"\x00\x07\x00\x00" + bytes(48))
     with pytest.raises(FuzzyQError, match=r"not a plain CDR message .*missing"):
         cdr.read_laser_scan(b"")

@@ -23,6 +23,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import LaserScan  # noqa: E402
 
 from fuzzy_q_ros.errors import FuzzyQError  # noqa: E402
+from msg_tools import cdr  # noqa: E402
 from msg_tools import conversions as cv  # noqa: E402
 from sim_node.node import SimNode  # noqa: E402
 
@@ -165,6 +166,22 @@ def test_command_after_terminal_step_starts_the_next_episode(ros_context: object
         node.on_command(twist(0.3))
         assert node.world.episode == 1 and node.world.step_index == 0
         assert node.step_counter == 3 and node.counters["steps"] == 2 and node.counters["episodes"] == 2
+    finally:
+        node.destroy_node()
+
+
+def test_a_malformed_serialized_command_is_counted_apart_from_a_non_finite_one(ros_context: object) -> None:
+    overrides = [Parameter("layout", value="empty")]
+    node = SimNode(context=ros_context, parameter_overrides=overrides)
+    try:
+        start = node.world.position
+        node.on_command(cv.serialize_velocity((0.5, 0.0, 0.0))[:20])
+        node.on_command(cdr.twist((math.nan, 0.0, 0.0), (0.0, 0.0, 0.0)))
+        assert node.world.position == start, "both rejected commands stepped at zero velocity"
+        node.on_command(cv.serialize_velocity((0.5, 0.0, 0.0)))
+        assert node.world.position != start
+        assert (node.counters["rejected_malformed"], node.counters["rejected_non_finite"]) == (1, 1)
+        assert node.counters["commands"] == node.counters["steps"] == 3
     finally:
         node.destroy_node()
 
