@@ -86,9 +86,14 @@ _ANGLE_TOLERANCE = 1e-4
 _NO_INTENSITIES = np.zeros(0, dtype=np.float32)
 
 
+def parts_to_ns(sec: int, nanosec: int) -> int:
+    """The ``(sec, nanosec)`` of a stamp as integer nanoseconds (exact; the inverse of :func:`stamp_parts`)."""
+    return sec * _NS_PER_S + nanosec
+
+
 def stamp_to_ns(stamp: Time) -> int:
     """A ``builtin_interfaces/Time`` as integer nanoseconds (exact)."""
-    return stamp.sec * _NS_PER_S + stamp.nanosec
+    return parts_to_ns(stamp.sec, stamp.nanosec)
 
 
 def stamp_parts(ns: int) -> tuple[int, int]:
@@ -242,7 +247,7 @@ def decode_scan(msg: LaserScan | bytes | cdr.ScanFields, expected_beams: int | N
     valid = (values >= range_min) & (values <= range_max)
     ranges = np.where(valid, values, range_max)
     return Scan(ranges, valid, angle_min, increment, range_min, range_max,
-                fields.stamp_sec * _NS_PER_S + fields.stamp_nanosec)
+                parts_to_ns(fields.stamp_sec, fields.stamp_nanosec))
 
 
 class Goal(NamedTuple):
@@ -290,7 +295,7 @@ def decode_goal(msg: LaserScan | bytes | cdr.ScanFields) -> Goal:
         )
     if not (math.isfinite(distance) and distance >= 0.0):
         raise FuzzyQError(f"goal distance must be finite and >= 0, got {distance}")
-    return Goal(bearing, distance, fields.stamp_sec * _NS_PER_S + fields.stamp_nanosec)
+    return Goal(bearing, distance, parts_to_ns(fields.stamp_sec, fields.stamp_nanosec))
 
 
 def _finite_velocity(velocity: ArrayLike) -> tuple[float, float, float]:
@@ -409,7 +414,7 @@ def decode_step(msg: DiagnosticArray | bytes) -> StepStatus:
     FuzzyQError."""
     if isinstance(msg, bytes):
         msg = cdr.read_diagnostic_array(msg)
-        stamp_ns = msg.stamp_sec * _NS_PER_S + msg.stamp_nanosec
+        stamp_ns = parts_to_ns(msg.stamp_sec, msg.stamp_nanosec)
     else:
         stamp_ns = stamp_to_ns(msg.header.stamp)
     status = _single_status(msg, STEP_STATUS_NAME)
@@ -624,8 +629,7 @@ def decode_pose(msg: PoseStamped) -> Pose2D:
     yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
     if not (math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(yaw)):
         raise FuzzyQError(f"pose must be finite, got position ({p.x}, {p.y}), yaw {yaw}")
-    stamp = msg.header.stamp
-    return Pose2D(p.x, p.y, yaw, stamp.sec * _NS_PER_S + stamp.nanosec)
+    return Pose2D(p.x, p.y, yaw, stamp_to_ns(msg.header.stamp))
 
 
 @dataclass(frozen=True)
