@@ -41,8 +41,8 @@ RULE_BASES = ("full", "reduced")
 PROGRESS_PERIOD_S = 1.0
 STALL_TIMEOUT_S = 60.0
 DEFAULT_STEPS = 300_000
-"""The default step budget: what the three-process graph trains in about 6.5 minutes on a 2-core machine (measured
-~780 steps/s, README "Results"; the wall-clock cap covers slower machines); in-process runs of 300k steps reach
+"""The default step budget: what the three-process graph trains in about 4.5 minutes on a 2-core machine (measured
+~1,170 steps/s, README "Results"; the wall-clock cap covers slower machines); in-process runs of 300k steps reach
 87–95 % greedy success by seed, 500k 94–97 %."""
 STABILITY_WINDOW = 1000
 """Episodes per point of the success curve that ``stability`` judges: with 200 the binomial noise of one window
