@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.linalg.blas import dger
 
 from fuzzy_q_ros.core.fuzzy_q_learning import StepSize
 from fuzzy_q_ros.core.inference import RECENT_FIRINGS
@@ -56,6 +57,13 @@ class ReducedFiring:
     upper_weights: np.ndarray
     version: int = -1
     reduced: list[np.ndarray] = field(default_factory=list)
+    left: np.ndarray | None = None
+    """(∏_{n<h} r_n,) the Kronecker product of the first h reduced memberships (h of ``_split``)."""
+    right: np.ndarray | None = None
+    """(∏_{h≤n<N} r_n,) the Kronecker product of the other state modes' reduced memberships."""
+    table: np.ndarray | None = None
+    """(r_a,) the core contracted with every state mode's reduced membership, valid at update ``table_update``."""
+    table_update: int = -1
 
 
 class ReducedValueFunction(RuleGrid, ResidualTracking):
@@ -103,7 +111,7 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
         if not all(np.allclose(basis.T @ basis, np.eye(basis.shape[1]), rtol=0, atol=ORTHONORMAL_ATOL)
                    for basis in bases):
             core, bases = orthonormalise(core, bases)
-        self.core, self.bases = np.array(core), list(bases)
+        self.core, self.bases = np.array(core, order="C"), list(bases)
         if growth_threshold is not None and not (math.isfinite(growth_threshold) and growth_threshold > 0):
             raise FuzzyQError(f"growth_threshold must be a finite number > 0 or None, got {growth_threshold!r}")
         self.growth_threshold = growth_threshold
@@ -130,6 +138,7 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
         self.growths: list[RankGrowth] = []
         self._recent: list[tuple[object, ReducedFiring]] = []
         self._layout_version = -1
+        self._split_version = -1
         self._reset_buffer()
 
     @classmethod
@@ -231,15 +240,26 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
             weights = firing.upper_weights[:, None]
             stacked = (1.0 - weights) * rows[index] + weights * rows[index + 1]
             firing.reduced = [stacked[mode, :rank] for mode, rank in enumerate(ranks)]
+            head = self._split()
+            firing.table = None
+            firing.left, firing.right = _kron(firing.reduced[:head]), _kron(firing.reduced[head:])
             firing.version = self.version
         return firing.reduced
 
     def q_values(self, firing: ReducedFiring) -> np.ndarray:
-        """Q̃(s, A_u) for every u (eq. 8 with eq. 6's action sum at the cores), shape (U,). Cost ∏ r."""
-        table = self.core.reshape(-1)
-        for reduced in self.reduced_memberships(firing):
-            table = reduced @ table.reshape(reduced.size, -1)
-        return self.bases[-1] @ table
+        """Q̃(s, A_u) for every u (eq. 8 with eq. 6's action sum at the cores), shape (U,).
+
+        The core, viewed as the matrix (∏_{n<h} r_n, ∏_{n≥h} r_n) of :meth:`_split`, is contracted with the
+        Kronecker product of the first h reduced memberships (one matrix-vector product, ∏ r), then with the rest.
+        The result (r_a,) is kept on the firing and patched by every later update (:meth:`td_update`), so asking
+        again after an update costs O(N r + U r_a), not ∏ r.
+        """
+        self.reduced_memberships(firing)
+        if firing.table is None or firing.table_update != self.updates:
+            partial = firing.left @ self.core.reshape(firing.left.size, -1)
+            firing.table = firing.right @ partial.reshape(firing.right.size, -1)
+            firing.table_update = self.updates
+        return self.bases[-1] @ firing.table
 
     def visit(self, firing: ReducedFiring, action: int) -> None:
         """Nothing to count: the reduced form keeps no per-rule visit counts (constant step size only)."""
@@ -253,14 +273,14 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
             raise FuzzyQError("learning in the reduced form needs step_size_schedule='constant': per-rule visit "
                               "counts would need a full-size tensor")
         scale = step.alpha * td_error
-        vectors = [*self.reduced_memberships(firing), self.bases[-1][action]]
-        update = vectors[0]
-        for vector in vectors[1:]:
-            update = np.multiply.outer(update, vector).ravel()
-        self.core += scale * update.reshape(self.core.shape)
+        reduced = self.reduced_memberships(firing)
+        action_row = self.bases[-1][action]
+        right = np.multiply.outer(firing.right, action_row).ravel()
+        dger(scale, right, firing.left, a=self.core.reshape(firing.left.size, right.size).T, overwrite_a=True)
+        self._patch_tables(firing, scale * action_row)
         self.updates += 1
         if self.track_residuals:
-            self._buffer(firing, action, vectors, scale)
+            self._buffer(firing, action, [*reduced, action_row], scale)
 
     def refine(self, mode: int, new_centres: ArrayLike) -> None:
         """Insert ``new_centres`` into state dimension ``mode`` (partition refinement, interpolated consequents).
@@ -279,7 +299,8 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
         partitions = [refined.partition if k == mode else p for k, p in enumerate(self.partitions)]
         self._set_partitions(partitions)
         self._recent.clear()
-        self.core, bases = orthonormalise(refined.core, refined.bases)
+        core, bases = orthonormalise(refined.core, refined.bases)
+        self.core = np.ascontiguousarray(core)
         self.bases = list(bases)
         if self.track_residuals:
             change = bases[mode].T @ refined.bases[mode]
@@ -354,13 +375,32 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
             self._layout_version = self.version
         return self._layout
 
+    def _split(self) -> int:
+        """h such that the core as a (∏_{n<h} r_n, ∏_{n≥h} r_n) matrix is closest to square (both sides ~√∏ r):
+        the Kronecker factors of an update or a contraction stay small next to the core."""
+        if self._split_version != self.version:
+            logs = np.cumsum(np.log(self.ranks))
+            self._head = int(np.argmin(np.abs(2.0 * logs[:-1] - logs[-1]))) + 1
+            self._split_version = self.version
+        return self._head
+
+    def _patch_tables(self, updated: ReducedFiring, action_update: np.ndarray) -> None:
+        """After G += α δ ⊗_n m_nʳ(s) ⊗ U_a[u], the kept table of a recent firing f changes by
+        α δ ∏_n ⟨m_nʳ(s), m_nʳ(f)⟩ U_a[u] (``action_update`` = α δ U_a[u]), the product of inner products being
+        that of the two Kronecker factors; the tables of other firings expire."""
+        for _, kept in self._recent:
+            if kept.table is not None and kept.table_update == self.updates and kept.version == self.version:
+                overlap = float(updated.left @ kept.left) * float(updated.right @ kept.right)
+                kept.table = kept.table + overlap * action_update
+                kept.table_update = self.updates + 1
 
 
-
-
-
-
-
+def _kron(vectors: Sequence[np.ndarray]) -> np.ndarray:
+    """The Kronecker product of small vectors, (∏ len,) (the first index slowest, as in a C-order core)."""
+    product = np.ones(1)
+    for vector in vectors:
+        product = np.multiply.outer(product, vector).ravel()
+    return product
 
 
 def choose_refinement(value_function: ReducedValueFunction) -> tuple[int, float]:
