@@ -41,7 +41,8 @@ setup(
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
     ],
     python_requires=">=3.10",
-    install_requires=["numpy>=1.26", "scipy>=1.11", "pybullet>=3.2.6", "rerun-sdk==0.41.*", "PyYAML>=6", "psutil>=5.9"],
+    install_requires=["numpy>=1.26", "scipy>=1.11", "pybullet>=3.2.6", "rerun-sdk==0.41.*", "PyYAML>=6", "psutil>=5.9",
+                      "threadpoolctl>=3.1"],
     extras_require={
         "ros": ROS_JAZZY,
         "bag": BAG,
@@ -63,6 +64,7 @@ setup(
             "monitor_node = fuzzy_q_ros.nodes.monitor_node:main",
             "learner_node = fuzzy_q_ros.nodes.learner_node:main",
             "policy_node = fuzzy_q_ros.nodes.policy_node:main",
+            "episode_runner = fuzzy_q_ros.nodes.episode_runner:main",
             "sim_node = sim_node.node:main",
         ],
     },

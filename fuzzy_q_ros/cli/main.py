@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 from fuzzy_q_ros import __version__
 from fuzzy_q_ros.cli import commands
+from fuzzy_q_ros.core.threads import one_blas_thread
 from fuzzy_q_ros.errors import FuzzyQError
 
 
@@ -44,6 +45,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    one_blas_thread()
     try:
         return int(args.run(args))
     except FuzzyQError as error:

@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
+from fuzzy_q_ros.core.threads import one_blas_thread
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.defaults import (
     DEFAULT_RANKS,
@@ -166,7 +167,8 @@ class TrialResult:
 
 
 def run_trial(trial: Trial) -> TrialResult:
-    """Train, reduce (``learner="reduced"``) and evaluate one trial."""
+    """Train, reduce (``learner="reduced"``) and evaluate one trial (one BLAS thread: a worker shares its host)."""
+    one_blas_thread()
     began = time.perf_counter()
     world = WorldConfig(layout=trial.layout, obstacle_count=trial.obstacles)
     if trial.learner in PEERS:

@@ -26,8 +26,9 @@ stamped with the step it answers (the sim applies only the command of its curren
 step a zero command is sent, which in lockstep asks the sim for the next episode. The first command waits until
 ``/cmd_vel`` has a matched subscription (and ``/fuzzy_q/episode`` ``episode_subscribers`` of them). Episodes are
 reported on ``/fuzzy_q/episode``; every ``reduce_every_episodes`` episodes, and at every change of the rank-adaptive
-ranks, the singular values of every mode go to ``/fuzzy_q/singular_values`` and the ranks, the Remark 2 bound and
-the stored sizes to ``/fuzzy_q/reduction``. Counters (steps, episodes, stale, unpaired, rejected messages by topic
+ranks or sets per mode (rank growth, the refine step), the singular values of every mode go to
+``/fuzzy_q/singular_values`` and the ranks, the sets per mode, the Remark 2 bound and the stored sizes to
+``/fuzzy_q/reduction``. Counters (steps, episodes, stale, unpaired, rejected messages by topic
 and reason) and the decision latency (from the message that completes a step to the published Twist, p50/p99 in µs
 over the last ``latency_window`` steps) go to ``/diagnostics`` at 1 Hz.
 
@@ -57,6 +58,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig
+from fuzzy_q_ros.core.threads import one_blas_thread
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.agent import Observation
 from fuzzy_q_ros.navigation.lifecycle import LearnerSettings, RuleBaseLifecycle, learner_node_parameters
@@ -264,7 +266,7 @@ class LearnerNode(Node):
         command = agent.step_observed(observation, reward=status.reward, terminated=status.terminated,
                                       truncated=status.truncated)
         self.counters["transitions"] += 1
-        self.publish_rank_changes(status.stamp_ns)
+        self.publish_form_changes(status.stamp_ns)
         if command is None:
             self.finish_episode(status)
             if self.lifecycle.budget_spent(self.counters["transitions"]):
@@ -310,9 +312,10 @@ class LearnerNode(Node):
         self.get_logger().info(f"budget reached: {self.lifecycle.episodes_done} episodes, "
                                f"{self.counters['transitions']} transitions; idle until stopped")
 
-    def publish_rank_changes(self, stamp_ns: int) -> None:
-        """Publish the reduction when the rank-adaptive rule base's ranks changed since the last publication."""
-        if self.lifecycle.ranks_changed():
+    def publish_form_changes(self, stamp_ns: int) -> None:
+        """Publish the reduction when the rank-adaptive rule base's ranks or sets per mode changed since the last
+        publication of a change (:meth:`~fuzzy_q_ros.navigation.lifecycle.RuleBaseLifecycle.form_changed`)."""
+        if self.lifecycle.form_changed():
             self.publish_reduction(stamp_ns)
 
     def finish_episode(self, status: cv.StepStatus) -> None:
@@ -324,7 +327,7 @@ class LearnerNode(Node):
         if end.switched:
             self.get_logger().info(f"reduced at global step {learner.global_step}: ranks "
                                    f"{learner.value_function.ranks}, rank-adaptive from here")
-            self.publish_rank_changes(status.stamp_ns)
+            self.publish_form_changes(status.stamp_ns)
         if end.refined is not None:
             refined = end.refined
             if refined.skipped:
@@ -332,7 +335,7 @@ class LearnerNode(Node):
             else:
                 self.get_logger().info(f"refined state dimension {refined.mode} at {refined.centre:.4g}: "
                                        f"{refined.sets} sets, {refined.stored_parameters} stored parameters")
-                self.publish_reduction(status.stamp_ns)
+                self.publish_form_changes(status.stamp_ns)
         rates = lifecycle.stats.rates()
         result = cv.EpisodeResult(status.episode, status.outcome, self.agent.episode_return, self.agent.episode_length,
                                   rates["success_rate"], rates["collision_rate"], rates["timeout_rate"],
@@ -348,7 +351,8 @@ class LearnerNode(Node):
         reduction = self.lifecycle.reduction()
         self._sv_pub.publish(cv.encode_singular_values(reduction.singular_values))
         self._reduction_pub.publish(cv.encode_reduction(
-            cv.ReductionInfo(reduction.ranks, reduction.error_bound, reduction.stored_full, reduction.stored_reduced),
+            cv.ReductionInfo(reduction.ranks, reduction.error_bound, reduction.stored_full, reduction.stored_reduced,
+                             reduction.sets),
             stamp_ns))
 
     def on_second(self) -> None:
@@ -375,7 +379,8 @@ class LearnerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Console script ``learner_node`` (:func:`msg_tools.hot_path.run_node`)."""
+    """Console script ``learner_node`` (:func:`msg_tools.hot_path.run_node`), one BLAS thread."""
+    one_blas_thread()
     hot_path.run_node(LearnerNode, NODE_NAME, args)
 
 

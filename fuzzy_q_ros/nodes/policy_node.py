@@ -13,6 +13,10 @@ while the goal is ``active``, decides greedily from the newest scan and odometry
 entering ``idle``, ``reached`` or ``stale_input``, and at shutdown, one zero command is published (then nothing,
 so a teleop tool on the same topic is not overridden). Messages that cannot be used (malformed, non-finite, in
 another frame than ``odom_frame``) are rejected with a logged reason and a counter; the node keeps running.
+
+The subscriptions are made odometry first, then scan, then goal: an executor takes the messages that are ready
+together in that order, so a scan that arrives with the odometry of the same instant is decided on with that pose,
+and a goal that arrives with an older scan replaces the goal after that scan's decision, not before it.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
+from fuzzy_q_ros.core.threads import one_blas_thread
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.driving import DrivingPolicy, Pose2D, RangeScan, policy_node_parameters, split_parameters
 from msg_tools import conversions as cv
@@ -72,8 +77,8 @@ class PolicyNode(Node):
                                               st.GOAL_QOS)
         self._status_pub = self.create_publisher(String, st.GOAL_STATUS_TOPIC, st.STATUS_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
-        self.create_subscription(LaserScan, st.SCAN_TOPIC, self.on_scan, st.SENSOR_QOS)
         self.create_subscription(Odometry, st.ODOM_TOPIC, self.on_odom, st.SENSOR_QOS)
+        self.create_subscription(LaserScan, st.SCAN_TOPIC, self.on_scan, st.SENSOR_QOS)
         self.create_subscription(PoseStamped, st.GOAL_POSE_TOPIC, self.on_goal, st.GOAL_QOS)
         self.create_timer(settings.control_period, self.on_timer)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
@@ -207,6 +212,7 @@ def main(args: list[str] | None = None) -> None:
     (as a launcher stops a node) only set a flag that the spin loop checks, so the spin ends while the context is
     still up and the zero command of :meth:`PolicyNode.destroy_node` goes out; an invalid parameter prints
     ``policy_node: error: …`` (exit 2)."""
+    one_blas_thread()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
