@@ -7,7 +7,10 @@ Entity paths (stable; the end-to-end test and README refer to them):
   ``rates/timeout`` (rolling, from the learner): :class:`rerun.Scalars`, one point per finished episode;
 - ``singular_values/latest/mode<k>``: :class:`rerun.BarChart` of the latest singular values of mode k (paper
   §3.1, Method 1); ``singular_values/history/mode<k>``: :class:`rerun.Scalars`, one series per singular value;
-- ``reduction/error_bound`` (paper Remark 2) and ``reduction/compression`` (stored_full / stored_reduced);
+- ``reduction/error_bound`` (paper Remark 2), ``reduction/compression`` (stored_full / stored_reduced),
+  ``reduction/stored`` (stored_reduced, the parameters the reduced form holds), ``reduction/ranks/mode<k>`` and
+  ``reduction/sets/mode<k>`` (the rank and the antecedent sets of mode k): :class:`rerun.Scalars`, one point per
+  report, so rank growth and refinement show over time beside the singular values;
 - ``arena/walls`` (static), ``arena/obstacles/cylinders``, ``arena/obstacles/boxes``, ``arena/goal`` (logged at
   each episode's reset on ``sim_time``, so scrubbing back shows that episode's scene); ``arena/robot``,
   ``arena/robot/heading``, ``arena/robot/goal_direction``, ``arena/trail``, ``arena/rays`` (at the steps the
@@ -160,7 +163,8 @@ def whole_run_series(origin: str, name: str, *, legend: bool = True) -> rrb.Time
 def blueprint(modes: int = 0) -> rrb.Blueprint:
     """The views the recording opens on: the 2-D arena at the time cursor, episode return and rolling rates over the
     whole run, and the singular values per mode (latest as bar charts, ``modes`` of them once known, in a grid of at
-    most 4 columns so that each keeps a readable title; and their history over the whole run)."""
+    most 4 columns so that each keeps a readable title; and their history over the whole run, beside the ranks per
+    mode and the stored parameters over the whole run)."""
     no_legend = rrb.PlotLegend(visible=False)
     bars = [
         rrb.BarChartView(origin=f"singular_values/latest/mode{k}", name=f"σ mode {k}", plot_legend=no_legend)
@@ -175,7 +179,11 @@ def blueprint(modes: int = 0) -> rrb.Blueprint:
                 whole_run_series("episode/return", "episode return", legend=False),
                 whole_run_series("rates", "rolling success / collision / timeout"),
                 rrb.Grid(*bars, grid_columns=min(len(bars), 4)),
-                whole_run_series("singular_values/history", "singular values (history)", legend=False),
+                rrb.Horizontal(
+                    whole_run_series("singular_values/history", "singular values (history)", legend=False),
+                    whole_run_series("reduction/ranks", "ranks per mode"),
+                    whole_run_series("reduction/stored", "stored parameters", legend=False),
+                ),
                 row_shares=[1, 1, 2, 1],
             ),
             column_shares=[1, 1],
@@ -285,12 +293,25 @@ class Recording:
             self.stream.log(f"singular_values/history/mode{k}", rr.Scalars(np.asarray(values, dtype=np.float64)))
 
     def log_reduction(
-        self, stamp_ns: int, *, error_bound: float, stored_full: int, stored_reduced: int, episode: int | None = None
+        self,
+        stamp_ns: int,
+        *,
+        error_bound: float,
+        stored_full: int,
+        stored_reduced: int,
+        ranks: Sequence[int],
+        sets: Sequence[int],
+        episode: int | None = None,
     ) -> None:
-        """One HOSVD reduction: the error bound (paper Remark 2) and the compression ratio of stored parameters."""
+        """One reduction report: the error bound (paper Remark 2), the compression ratio of stored parameters, the
+        stored parameters of the reduced form, and per mode its rank and antecedent sets (one series per mode)."""
         self._time(stamp_ns, episode)
         self.stream.log("reduction/error_bound", rr.Scalars(error_bound))
         self.stream.log("reduction/compression", rr.Scalars(stored_full / max(stored_reduced, 1)))
+        self.stream.log("reduction/stored", rr.Scalars(float(stored_reduced)))
+        for k, (rank, size) in enumerate(zip(ranks, sets, strict=True)):
+            self.stream.log(f"reduction/ranks/mode{k}", rr.Scalars(float(rank)))
+            self.stream.log(f"reduction/sets/mode{k}", rr.Scalars(float(size)))
 
     def log_arena(
         self,

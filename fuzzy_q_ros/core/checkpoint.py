@@ -10,7 +10,8 @@ File layout (readable by any numpy, ``allow_pickle=False``): every array is a pl
   (``fuzzy_q_ros.reduction.reduced_rule_base.ReducedRuleBase``, its own arrays),
 * for learner checkpoints: ``value_function`` (the value function's own metadata), ``config`` (the
   :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig` fields), ``rng`` (``Generator.bit_generator.state``),
-  ``episode`` and ``global_step``.
+  ``episode`` and ``global_step``, and optionally ``task``: a JSON object describing the task the learner was
+  trained on (the navigation task stores ``{"robot": ...}``, the robot its actions command).
 
 Writes are atomic: the file is written to a temporary file in the destination directory, flushed to disk and
 renamed over the destination with ``os.replace``, so a crash or an error never leaves a half-written checkpoint and
@@ -224,10 +225,12 @@ def generator_from_state(state: object, path: Path) -> np.random.Generator:
     return np.random.Generator(bit_generator)
 
 
-def save_learner(path: str | os.PathLike, learner: FuzzyQLearner) -> Path:
-    """Atomically write ``learner`` (value function, config, counters, RNG state) to ``path``; returns the path."""
+def save_learner(path: str | os.PathLike, learner: FuzzyQLearner, task: Mapping[str, Any] | None = None) -> Path:
+    """Atomically write ``learner`` (value function, config, counters, RNG state) and the JSON-able ``task``
+    description, if any, to ``path``; returns the path."""
     vf = learner.value_function
     meta = {
+        **({"task": dict(task)} if task else {}),
         "kind": vf.checkpoint_kind,
         "value_function": vf.checkpoint_meta(),
         "config": learner.config.to_dict(),
@@ -236,6 +239,15 @@ def save_learner(path: str | os.PathLike, learner: FuzzyQLearner) -> Path:
         "global_step": learner.global_step,
     }
     return write_checkpoint(path, vf.checkpoint_arrays(), meta)
+
+
+def read_task(path: str | os.PathLike) -> dict[str, Any]:
+    """The ``task`` description of a learner checkpoint (``{}`` when it has none), reading only its metadata."""
+    path = Path(path)
+    task = read_metadata(path).get("task", {})
+    if not isinstance(task, dict):
+        raise FuzzyQError(f"checkpoint {path}: learner metadata 'task' must be a JSON object, got {task!r}")
+    return task
 
 
 def load_learner(path: str | os.PathLike) -> FuzzyQLearner:

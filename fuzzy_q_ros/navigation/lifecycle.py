@@ -9,14 +9,23 @@ publishes what it reports. The forms (:data:`~fuzzy_q_ros.navigation.defaults.RU
   ``reduction_ranks``) is computed for the report (singular values of every mode, the Remark 2 bound).
 * ``reduced``: the HOSVD of the full rule base (or a reduced checkpoint) is the value function; in train mode it
   learns in the reduced form (:class:`~fuzzy_q_ros.reduced.learning.ReducedValueFunction` with fixed ranks).
-* ``reduced_adaptive`` (§3.2): the full rule base learns for ``reduce_after_steps`` steps (0: none; or
-  ``checkpoint_in`` gives the rule base), then at the next episode end it is reduced to ``reduction_ranks`` and
-  learning continues on a rank-adaptive reduced value function that grows a mode's rank when its accumulated
+* ``reduced_adaptive`` (§3.2): the full rule base learns for ``reduce_after_steps`` steps, then at the next
+  episode end it is reduced to ``reduction_ranks``; with ``reduce_after_steps`` 0 and no ``checkpoint_in`` learning
+  starts in the reduced form from the first step (:meth:`ReducedValueFunction.from_scratch
+  <fuzzy_q_ros.reduced.learning.ReducedValueFunction.from_scratch>` at ``reduction_ranks``: Q̃ = 0, polynomial
+  bases), and the full tensor is never allocated. Learning continues on a rank-adaptive reduced value function that
+  grows a mode's rank when its accumulated
   unrepresented update exceeds ``growth_threshold``, up to ``max_ranks`` ((0,): the mode sizes) and within
   ``max_parameters`` stored parameters (0: no budget). Every ``refine_every_episodes`` episodes (0: never) the
   refine step inserts a new antecedent set into the state dimension with the largest residual ‖R_n‖_F
   (:func:`~fuzzy_q_ros.reduced.learning.choose_refinement`, Method 2): the represented Q̃ is unchanged, the rule
   density rises. A refined rule base no longer matches the state design, so it cannot be resumed.
+
+A design whose full rule base would hold more than :data:`MAX_FULL_CONSEQUENTS` consequents (the ``dense`` design of
+:mod:`~fuzzy_q_ros.navigation.designs`: 1.16·10^10) is refused at start-up for every form that would build it
+(``full``, ``reduced``, ``reduced_adaptive`` with ``reduce_after_steps`` > 0), with its size, never by running out
+of memory. Checkpoints record the design's name (:data:`~fuzzy_q_ros.navigation.designs.DESIGNS`) in their ``task``
+when the partitions are those of a named design.
 """
 
 from __future__ import annotations
@@ -31,9 +40,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from fuzzy_q_ros.core.checkpoint import load_learner, save_learner
+from fuzzy_q_ros.core.checkpoint import MAX_CHECKPOINT_BYTES, load_learner, save_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.rule_base import RuleBase
+from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.agent import NavigationAgent
 from fuzzy_q_ros.navigation.defaults import (
@@ -52,6 +62,7 @@ from fuzzy_q_ros.navigation.defaults import (
     RULE_BASES,
     learner_config,
 )
+from fuzzy_q_ros.navigation.designs import DESIGNS, full_consequents
 from fuzzy_q_ros.navigation.metrics import EpisodeStats
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.reduced.learning import ReducedValueFunction, choose_refinement
@@ -63,6 +74,9 @@ ParameterValue = bool | int | float | str | list[int] | list[float]
 _COUNTS_NEVER = ("checkpoint_every_episodes", "reduce_every_episodes", "max_steps", "max_episodes",
                  "reduce_after_steps", "refine_every_episodes", "max_parameters", "episode_subscribers")
 _AT_LEAST_ONE = ("num_rays", "pairing_window", "latency_window", "rolling_window")
+MAX_FULL_CONSEQUENTS = MAX_CHECKPOINT_BYTES // 16
+"""The largest full rule base a learner builds: 2^27 consequents, whose q and visit counts (8 bytes each) fill a
+checkpoint (:data:`~fuzzy_q_ros.core.checkpoint.MAX_CHECKPOINT_BYTES`); the default design holds 2.1 M."""
 
 
 @dataclass(frozen=True)
@@ -86,7 +100,8 @@ class LearnerSettings:
     reduce_every_episodes: int = REDUCE_EVERY_EPISODES
     """Report Method 1 (singular values, Remark 2 bound) every this many episodes (0: never)."""
     reduction_ranks: tuple[int, ...] = DEFAULT_RANKS
-    """HOSVD ranks per mode (state modes, then the action)."""
+    """HOSVD ranks per mode (state modes, then the action); for ``reduced_adaptive`` from scratch the starting
+    ranks. One per mode of the design: :data:`DEFAULT_RANKS` fits both named designs (11 modes)."""
     num_rays: int = NUM_RAYS
     """Beams of ``/scan`` the node accepts; other lengths are rejected."""
     pairing_window: int = PAIRING_WINDOW
@@ -105,7 +120,8 @@ class LearnerSettings:
     max_seconds: float = 0.0
     """Stop commanding at the first episode end after this much wall time since the first command (0: never)."""
     reduce_after_steps: int = 0
-    """``reduced_adaptive``: full learning for this many steps, then HOSVD to ``reduction_ranks``."""
+    """``reduced_adaptive``: full learning for this many steps, then HOSVD to ``reduction_ranks`` (0 without
+    ``checkpoint_in``: learning in the reduced form from the first step)."""
     growth_threshold: float = GROWTH_THRESHOLD
     """``reduced_adaptive``: grow a mode's rank when its unrepresented update norm exceeds this."""
     max_ranks: tuple[int, ...] = (0,)
@@ -158,9 +174,34 @@ class Reduction(NamedTuple):
     error_bound: float
     """The Remark 2 bound of the truncation (0 for a value function learned in the reduced form)."""
     stored_full: int
-    """Consequents of the full rule base."""
+    """Consequents of the full rule base (counted, never allocated for a reduced form)."""
     stored_reduced: int
     """Parameters stored in the reduced form."""
+    sets: tuple[int, ...]
+    """Antecedent sets per mode (I_1, …, I_N, U), as many as ``ranks``."""
+
+
+def refuse_unholdable(consequents: int, what: str) -> None:
+    """FuzzyQError naming the size when ``what`` (a full rule base) would hold more than
+    :data:`MAX_FULL_CONSEQUENTS` consequents."""
+    if consequents > MAX_FULL_CONSEQUENTS:
+        raise FuzzyQError(f"{what} would hold {_count(consequents)} consequents ({8 * consequents / 1e9:.3g} GB "
+                          f"as float64), more than the {_count(MAX_FULL_CONSEQUENTS)} a learner builds; learn in the "
+                          "reduced form from scratch (rule_base reduced_adaptive, reduce_after_steps 0)")
+
+
+def _count(value: int) -> str:
+    """A large count in three digits: 11,565,158,400 -> ``1.16e10``."""
+    mantissa, exponent = f"{value:.2e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def design_name(design: StateDesign) -> str | None:
+    """The name of the :data:`~fuzzy_q_ros.navigation.designs.DESIGNS` entry whose partitions and actions are
+    ``design``'s (None: none is)."""
+    partitions = design.partitions()
+    return next((name for name, named in DESIGNS.items()
+                 if named.partitions() == partitions and named.actions == design.actions), None)
 
 
 class Refined(NamedTuple):
@@ -215,7 +256,11 @@ class RuleBaseLifecycle:
         self.started_at: float | None = None
         self.saved_at = time.monotonic()
         """When the last checkpoint was written (or the lifecycle began)."""
-        self._reported_ranks: tuple[int, ...] | None = None
+        self._reported: tuple[tuple[int, ...], tuple[int, ...]] | None = None
+        """The ranks and sets per mode of the rank-adaptive value function at the last :meth:`form_changed`."""
+        name = design_name(design)
+        self.task: dict[str, Any] = {"design": name} if name else {}
+        """What a checkpoint records of the task: the design's name, when known."""
 
     @property
     def learner(self) -> FuzzyQLearner:
@@ -245,14 +290,16 @@ class RuleBaseLifecycle:
                           self.agent.learning and (timed or _every(settings.checkpoint_every_episodes,
                                                                    self.episodes_done)))
 
-    def ranks_changed(self) -> bool:
-        """True (once) when the rank-adaptive value function's ranks differ from the last reported ones."""
+    def form_changed(self) -> bool:
+        """True (once) when the rank-adaptive value function's ranks or sets per mode (a refine step) differ from
+        those of the last call that returned True; a change of ranks is counted as ``rank changes``."""
         vf = self.learner.value_function
-        if isinstance(vf, ReducedValueFunction) and vf.ranks != self._reported_ranks:
-            self._reported_ranks = vf.ranks
+        if not isinstance(vf, ReducedValueFunction) or (vf.ranks, vf.shape) == self._reported:
+            return False
+        if self._reported is None or vf.ranks != self._reported[0]:
             self.counters["rank changes"] += 1
-            return True
-        return False
+        self._reported = vf.ranks, vf.shape
+        return True
 
     def budget_spent(self, transitions: int) -> bool:
         """True once ``max_episodes`` episodes or ``max_steps`` transitions are done, or ``max_seconds`` of wall
@@ -275,18 +322,18 @@ class RuleBaseLifecycle:
         if isinstance(vf, RuleBase):
             reduced = self._reduce(vf)
             return Reduction(tuple(reduced.singular_values), tuple(reduced.ranks), reduced.error_bound,
-                             vf.stored_parameters, reduced.n_parameters)
+                             vf.stored_parameters, reduced.n_parameters, tuple(vf.shape))
         if isinstance(vf, ReducedValueFunction):
             return Reduction(tuple(vf.singular_values()), tuple(vf.ranks), 0.0, math.prod(vf.shape),
-                             vf.stored_parameters)
+                             vf.stored_parameters, tuple(vf.shape))
         return Reduction(tuple(vf.singular_values), tuple(vf.ranks), vf.error_bound, math.prod(vf.shape),
-                         vf.n_parameters)
+                         vf.n_parameters, tuple(vf.shape))
 
     def save_checkpoint(self) -> bool:
         """Write ``checkpoint_out`` (train mode); False when there is nothing to write."""
         if not (self.settings.checkpoint_out and self.agent.learning):
             return False
-        save_learner(Path(self.settings.checkpoint_out), self.learner)
+        save_learner(Path(self.settings.checkpoint_out), self.learner, task=self.task)
         self.saved_at = time.monotonic()
         self.counters["checkpoints"] += 1
         return True
@@ -294,12 +341,18 @@ class RuleBaseLifecycle:
     def _make_learner(self, fql: FQLConfig) -> FuzzyQLearner:
         """A fresh learner, or the one of ``checkpoint_in``, on the rule base ``rule_base`` asks for."""
         settings = self.settings
+        scratch = settings.rule_base == "reduced_adaptive" and settings.learning and not settings.reduce_after_steps
         if settings.checkpoint_in:
             learner = load_learner(Path(settings.checkpoint_in))
             if not self.design.matches(learner.value_function):
                 raise FuzzyQError(f"checkpoint_in: {settings.checkpoint_in} was trained with another state design "
                                   "(partitions differ from the sectors/centres/actions parameters)")
+        elif scratch:
+            _require_constant(fql)
+            return FuzzyQLearner(self._scratch(), fql)
         else:
+            refuse_unholdable(full_consequents(self.design), f"rule_base {settings.rule_base!r}: the full rule base "
+                                                             "of this design")
             learner = FuzzyQLearner(self.design.rule_base(), fql)
         vf = learner.value_function
         if settings.rule_base == "full":
@@ -309,9 +362,8 @@ class RuleBaseLifecycle:
             return learner
         if isinstance(vf, RuleBase):
             vf = self._reduce(vf)
-        if settings.learning and learner.config.step_size_schedule != "constant":
-            raise FuzzyQError("step_size_schedule must be 'constant' to learn on the reduced rule base (the visits "
-                              "schedule needs full-size visit counts)")
+        if settings.learning:
+            _require_constant(learner.config)
         if settings.rule_base == "reduced_adaptive" and settings.learning:
             if isinstance(learner.value_function, RuleBase) and learner.global_step < settings.reduce_after_steps:
                 return learner
@@ -327,14 +379,30 @@ class RuleBaseLifecycle:
             return vf
         if isinstance(vf, RuleBase):
             vf = self._reduce(vf)
-        settings = self.settings
-        max_ranks = None if settings.max_ranks == (0,) else settings.max_ranks
         try:
-            return ReducedValueFunction(vf.core, vf.bases, vf.partitions, vf.action_partition,
-                                        growth_threshold=settings.growth_threshold, max_ranks=max_ranks,
-                                        max_parameters=settings.max_parameters or None)
+            return ReducedValueFunction(vf.core, vf.bases, vf.partitions, vf.action_partition, **self._growth())
         except FuzzyQError as error:
             raise FuzzyQError(f"growth_threshold / max_ranks / max_parameters: {error}") from None
+
+    def _scratch(self) -> ReducedValueFunction:
+        """Q̃ = 0 in the reduced form at ``reduction_ranks`` with the growth settings, without the full tensor."""
+        design, ranks = self.design, self.settings.reduction_ranks
+        modes = design.n_dimensions + 1
+        if len(ranks) != modes:
+            raise FuzzyQError(f"reduction_ranks: {len(ranks)} ranks for the {modes} modes of this design "
+                              f"({design.n_dimensions} state dimensions and the action)")
+        try:
+            return ReducedValueFunction.from_scratch(design.partitions(), RuspiniPartition(design.action_angles),
+                                                     ranks, **self._growth())
+        except FuzzyQError as error:
+            raise FuzzyQError(f"reduction_ranks / max_ranks / max_parameters: {error}") from None
+
+    def _growth(self) -> dict[str, Any]:
+        """The rank-growth keyword arguments of a :class:`ReducedValueFunction` from the settings."""
+        settings = self.settings
+        return {"growth_threshold": settings.growth_threshold,
+                "max_ranks": None if settings.max_ranks == (0,) else settings.max_ranks,
+                "max_parameters": settings.max_parameters or None}
 
     def _reduce(self, rule_base: RuleBase) -> ReducedRuleBase:
         try:
@@ -353,6 +421,13 @@ class RuleBaseLifecycle:
         vf.refine(mode, [centre])
         self.counters["refinements"] += 1
         return Refined(mode, centre, vf.partitions[mode].size, vf.stored_parameters)
+
+
+def _require_constant(config: FQLConfig) -> None:
+    """FuzzyQError unless ``config`` has the constant step size that learning in a reduced form needs."""
+    if config.step_size_schedule != "constant":
+        raise FuzzyQError("step_size_schedule must be 'constant' to learn on the reduced rule base (the visits "
+                          "schedule needs full-size visit counts)")
 
 
 def _continue(learner: FuzzyQLearner, value_function: object) -> FuzzyQLearner:

@@ -165,7 +165,7 @@ class MonitorNode(Node):
             return
         self.recording.log_reduction(self.at_stamp(msg.header.stamp), error_bound=info.error_bound,
                                      stored_full=info.stored_full, stored_reduced=info.stored_reduced,
-                                     episode=self.episode)
+                                     ranks=info.ranks, sets=info.sets, episode=self.episode)
         self.logged["reductions"] += 1
 
     def on_arena(self, msg: MarkerArray) -> None:

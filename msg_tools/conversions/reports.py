@@ -145,16 +145,36 @@ def decode_singular_values(msg: Float64MultiArray) -> list[np.ndarray]:
 
 @dataclass(frozen=True)
 class ReductionInfo:
-    """One HOSVD reduction: kept rank per mode, the error bound (paper Remark 2), stored parameter counts."""
+    """One reduction report: kept rank per mode, the error bound (paper Remark 2), stored parameter counts and the
+    antecedent sets per mode (the mode sizes I_1, …, I_N, U, which a refine step raises)."""
 
     ranks: tuple[int, ...]
     error_bound: float
     stored_full: int
     stored_reduced: int
+    sets: tuple[int, ...]
+    """Per mode, as many as ``ranks``, each at least its rank."""
+
+
+def _counts(key: str, text: str) -> tuple[int, ...]:
+    """``"r1,r2,..."`` as 1 to :data:`MAX_MODES` counts, each >= 1; else FuzzyQError naming ``key``."""
+    parts = text.split(",")
+    if len(parts) > MAX_MODES:
+        raise FuzzyQError(f"value {key!r} must list at most {MAX_MODES} modes, got {len(parts)}")
+    return tuple(parse_count(key, part, 1) for part in parts)
+
+
+def _check_form(ranks: Sequence[int], sets: Sequence[int]) -> None:
+    """FuzzyQError unless ``sets`` has one entry per rank, each at least its rank."""
+    if len(sets) != len(ranks) or any(rank > size for rank, size in zip(ranks, sets, strict=True)):
+        raise FuzzyQError(f"sets per mode {tuple(sets)} must give one mode size >= the rank for each of the ranks "
+                          f"{tuple(ranks)}")
 
 
 def encode_reduction(info: ReductionInfo, stamp_ns: int) -> DiagnosticArray:
-    """A :class:`ReductionInfo` as the ``/fuzzy_q/reduction`` DiagnosticArray (``ranks`` as ``r1,r2,...``)."""
+    """A :class:`ReductionInfo` as the ``/fuzzy_q/reduction`` DiagnosticArray (``ranks`` and ``sets`` as
+    ``n1,n2,...``); ``sets`` that do not fit the ranks -> FuzzyQError."""
+    _check_form(info.ranks, info.sets)
     msg = DiagnosticArray()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     ranks = ",".join(str(int(rank)) for rank in info.ranks)
@@ -167,6 +187,7 @@ def encode_reduction(info: ReductionInfo, stamp_ns: int) -> DiagnosticArray:
                 KeyValue(key="error_bound", value=repr(float(info.error_bound))),
                 KeyValue(key="stored_full", value=repr(int(info.stored_full))),
                 KeyValue(key="stored_reduced", value=repr(int(info.stored_reduced))),
+                KeyValue(key="sets", value=",".join(str(int(size)) for size in info.sets)),
             ],
         )
     ]
@@ -176,8 +197,9 @@ def encode_reduction(info: ReductionInfo, stamp_ns: int) -> DiagnosticArray:
 def decode_reduction(msg: DiagnosticArray) -> ReductionInfo:
     """The ``/fuzzy_q/reduction`` DiagnosticArray as a :class:`ReductionInfo`; malformed -> FuzzyQError."""
     status = single_status(msg, REDUCTION_STATUS_NAME)
-    values = values_of(status, ("ranks", "error_bound", "stored_full", "stored_reduced"))
-    ranks = tuple(parse_count("ranks", part, 1) for part in values["ranks"].split(","))
+    values = values_of(status, ("ranks", "sets", "error_bound", "stored_full", "stored_reduced"))
+    ranks, sets = _counts("ranks", values["ranks"]), _counts("sets", values["sets"])
+    _check_form(ranks, sets)
     error_bound = parse_value(float, "error_bound", values["error_bound"])
     if error_bound < 0.0:
         raise FuzzyQError(f"error_bound must be >= 0, got {error_bound}")
@@ -186,6 +208,7 @@ def decode_reduction(msg: DiagnosticArray) -> ReductionInfo:
         error_bound,
         parse_count("stored_full", values["stored_full"]),
         parse_count("stored_reduced", values["stored_reduced"]),
+        sets,
     )
 
 

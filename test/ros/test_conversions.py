@@ -260,24 +260,38 @@ def test_singular_values_rejections() -> None:
 
 
 @given(
-    st.lists(st.integers(1, 50), min_size=1, max_size=8),
+    st.lists(st.tuples(st.integers(1, 50), st.integers(0, 10**6)), min_size=1, max_size=8),
     st.floats(0.0, 1e6),
-    st.integers(0, 10**9),
+    st.integers(0, 10**12),
     st.integers(0, 10**9),
 )
-def test_reduction_round_trip(ranks: list[int], bound: float, full: int, reduced: int) -> None:
-    info = cv.ReductionInfo(tuple(ranks), bound, full, reduced)
+def test_reduction_round_trip(modes: list[tuple[int, int]], bound: float, full: int, reduced: int) -> None:
+    ranks, sets = tuple(rank for rank, _ in modes), tuple(rank + extra for rank, extra in modes)
+    info = cv.ReductionInfo(ranks, bound, full, reduced, sets)
     assert cv.decode_reduction(wire(cv.encode_reduction(info, 5))) == info
 
 
 def test_reduction_rejections() -> None:
-    msg = cv.encode_reduction(cv.ReductionInfo((2, 3), 0.1, 100, 10), 0)
+    msg = cv.encode_reduction(cv.ReductionInfo((2, 3), 0.1, 100, 10, (3, 7)), 0)
     msg.status[0].values[0].value = "2,0"
     with pytest.raises(FuzzyQError, match=r"'ranks' must be in \[1, 2\*\*53\]"):
         cv.decode_reduction(msg)
     msg.status[0].values[0].value = "2,x"
     with pytest.raises(FuzzyQError, match="'ranks' = 'x' is not a int"):
         cv.decode_reduction(msg)
+    msg.status[0].values[0].value = ",".join(["1"] * 65)
+    with pytest.raises(FuzzyQError, match="at most 64 modes"):
+        cv.decode_reduction(msg)
+    msg.status[0].values[0].value = "2,3"
+    for sets in ("3", "3,7,7", "1,7", "3,-7"):
+        msg.status[0].values[-1].value = sets
+        with pytest.raises(FuzzyQError, match="sets"):
+            cv.decode_reduction(msg)
+    del msg.status[0].values[-1]
+    with pytest.raises(FuzzyQError, match="lacks the values sets"):
+        cv.decode_reduction(msg)
+    with pytest.raises(FuzzyQError, match="sets per mode"):
+        cv.encode_reduction(cv.ReductionInfo((2, 3), 0.1, 100, 10, (3, 2)), 0)
 
 
 def test_counters_round_trip() -> None:

@@ -362,7 +362,7 @@ def report_arrays(draw: st.DrawFn, name: str, keys: tuple[str, ...], messages: s
 
 EPISODE_KEYS = ("episode", "outcome", "return", "length", "success_rate", "collision_rate", "timeout_rate",
                 "epsilon", "global_step")
-REDUCTION_KEYS = ("ranks", "error_bound", "stored_full", "stored_reduced")
+REDUCTION_KEYS = ("ranks", "error_bound", "stored_full", "stored_reduced", "sets")
 
 
 @st.composite
@@ -422,7 +422,7 @@ def test_monitor_node_takes_any_value_on_every_topic_and_counts_each(ros_context
         def taken(topic: str) -> int:
             return node.accepted[topic] + node.rejected[topic]
 
-        absurd_reduction = cv.encode_reduction(cv.ReductionInfo((2, 3), 0.1, 100, 10), 0)
+        absurd_reduction = cv.encode_reduction(cv.ReductionInfo((2, 3), 0.1, 100, 10, (3, 4)), 0)
         absurd_reduction.status[0].values[2].value = str(10**400)
         absurd_episode = cv.encode_episodes([cv.EpisodeResult(1, "goal", 1.0, 5, 0.5, 0.5, 0.0, 0.1, 9)], 0)
         absurd_episode.status[0].values[0].value = str(10**30)
@@ -452,7 +452,7 @@ def test_a_restarted_monitor_survives_the_latched_absurd_reports(ros_context: ob
     from fuzzy_q_ros.nodes.monitor_node import MonitorNode
 
     feeder = rclpy.create_node("latched_feeder", context=ros_context)
-    reduction = cv.encode_reduction(cv.ReductionInfo((2, 3), 0.1, 100, 10), 0)
+    reduction = cv.encode_reduction(cv.ReductionInfo((2, 3), 0.1, 100, 10, (3, 4)), 0)
     reduction.status[0].values[2].value = str(10**400)
     episode = cv.encode_episodes([cv.EpisodeResult(1, "goal", 1.0, 5, 0.5, 0.5, 0.0, 0.1, 9)], 0)
     episode.status[0].values[0].value = str(10**30)

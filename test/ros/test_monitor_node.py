@@ -108,7 +108,7 @@ def test_monitor_records_what_it_is_fed(ros_context: object, tmp_path: Path) -> 
             result = cv.EpisodeResult(episode, "goal", 0.5, 20, 0.5, 0.25, 0.25, 0.1, 20 * episode)
             pubs["episode"].publish(cv.encode_episodes([result], episode * 10**9))
         pubs["sv"].publish(cv.encode_singular_values([np.array([3.0, 1.0]), np.array([2.0])]))
-        pubs["reduction"].publish(cv.encode_reduction(cv.ReductionInfo((2, 1), 0.1, 100, 10), 10**9))
+        pubs["reduction"].publish(cv.encode_reduction(cv.ReductionInfo((2, 1), 0.1, 100, 10, (3, 1)), 10**9))
         executor.spin_until_future_complete(counters, timeout_sec=30.0)
         assert counters.done(), "monitor_node never reported the expected counters on /diagnostics"
         status = counters.result()

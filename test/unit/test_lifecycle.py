@@ -4,18 +4,21 @@ the reduction reports, the checkpoints and the budget, driven by real episodes o
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fuzzy_q_ros.core.checkpoint import load_learner, save_learner
+from fuzzy_q_ros.core.checkpoint import load_learner, read_task, save_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation import lifecycle as lifecycle_module
-from fuzzy_q_ros.navigation.defaults import DEFAULT_STEPS, learner_config
+from fuzzy_q_ros.navigation.defaults import DEFAULT_RANKS, DEFAULT_STEPS, learner_config
+from fuzzy_q_ros.navigation.designs import design_named, full_consequents
 from fuzzy_q_ros.navigation.lifecycle import LearnerSettings, RuleBaseLifecycle, learner_node_parameters
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import run_episode
@@ -116,7 +119,7 @@ def test_rank_adaptive_switches_once_at_the_first_episode_end_after_the_initial_
     assert isinstance(learner.value_function, ReducedValueFunction) and learner is lifecycle.agent.learner
     assert learner.rng is full_learner.rng and learner.config == full_learner.config
     assert learner.global_step >= 60
-    assert lifecycle.ranks_changed() and not lifecycle.ranks_changed(), "a rank change is reported once"
+    assert lifecycle.form_changed() and not lifecycle.form_changed(), "a rank change is reported once"
     assert lifecycle.counters["rank changes"] == 1
 
 
@@ -187,3 +190,65 @@ def test_a_checkpoint_of_another_design_or_form_is_refused(tmp_path: Path) -> No
         RuleBaseLifecycle(settings(checkpoint_in=str(checkpoint)), DESIGN, CONSTANT)
     with pytest.raises(FuzzyQError, match="reduction_ranks"):
         RuleBaseLifecycle(settings(rule_base="reduced", reduction_ranks=(9, 9, 9, 9)), DESIGN, CONSTANT)
+
+
+def test_rank_adaptive_from_scratch_starts_in_the_reduced_form_at_the_given_ranks() -> None:
+    lifecycle = RuleBaseLifecycle(settings(rule_base="reduced_adaptive", growth_threshold=0.02), DESIGN, CONSTANT)
+    vf = lifecycle.learner.value_function
+    assert isinstance(vf, ReducedValueFunction) and vf.ranks == RANKS and vf.growth_threshold == 0.02
+    assert np.all(vf.to_tensor() == 0.0), "Q̃ = 0, as a fresh full rule base"
+    assert lifecycle.form_changed() and lifecycle.counters["rank changes"] == 1, "the starting ranks are reported"
+    ends = episodes(lifecycle, 4)
+    assert not any(end.switched for end in ends), "nothing to switch from"
+    assert lifecycle.learner.value_function is vf and vf.updates == lifecycle.learner.global_step > 0
+    assert vf.growths and lifecycle.form_changed(), "the residuals grew a rank, reported once"
+    assert not lifecycle.form_changed()
+    with pytest.raises(FuzzyQError, match="step_size_schedule must be 'constant'"):
+        RuleBaseLifecycle(settings(rule_base="reduced_adaptive"), DESIGN, learner_config(1000))
+
+
+def test_the_dense_design_learns_from_scratch_without_the_full_tensor(tmp_path: Path) -> None:
+    dense = design_named("dense")
+    full_bytes = 8 * full_consequents(dense)
+    out = tmp_path / "dense.npz"
+    tracemalloc.start()
+    try:
+        lifecycle = RuleBaseLifecycle(settings(rule_base="reduced_adaptive", reduction_ranks=DEFAULT_RANKS,
+                                               max_parameters=400_000, checkpoint_out=str(out)), dense, CONSTANT)
+        rng = np.random.default_rng(3)
+        states = rng.uniform([0.0] * 9 + [-math.pi], [1.6] * 8 + [3.0, math.pi], (21, 10))
+        for state, following in itertools.pairwise(states):
+            lifecycle.learner.learn(state, int(rng.integers(32)), float(rng.normal()), following, terminated=False)
+        reduction = lifecycle.reduction()
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 200 * 2**20, f"peak {peak / 2**20:.0f} MiB; the full tensor would take {full_bytes / 1e9:.0f} GB"
+    assert reduction.stored_full == full_consequents(dense) > 10**10 and reduction.error_bound == 0.0
+    assert reduction.sets == (7,) * 9 + (9, 32) and reduction.ranks == DEFAULT_RANKS
+    assert reduction.stored_reduced == lifecycle.learner.value_function.stored_parameters <= 400_000
+    assert lifecycle.save_checkpoint() and read_task(out)["design"] == "dense"
+    assert isinstance(load_learner(out).value_function, ReducedValueFunction)
+
+
+@pytest.mark.parametrize("values", [{"rule_base": "full"}, {"rule_base": "reduced"},
+                                    {"rule_base": "reduced_adaptive", "reduce_after_steps": 100}])
+def test_a_design_too_large_to_hold_is_refused_with_its_size(values: dict) -> None:
+    with pytest.raises(FuzzyQError, match=r"would hold 1\.16e10 consequents \(93 GB as float64\)"):
+        RuleBaseLifecycle(settings(**{"reduction_ranks": DEFAULT_RANKS, **values}), design_named("dense"), CONSTANT)
+
+
+def test_from_scratch_ranks_must_fit_the_modes_of_the_design() -> None:
+    with pytest.raises(FuzzyQError, match=r"reduction_ranks: 4 ranks for the 11 modes of this design"):
+        RuleBaseLifecycle(settings(rule_base="reduced_adaptive"), design_named("dense"), CONSTANT)
+    with pytest.raises(FuzzyQError, match=r"reduction_ranks / max_ranks / max_parameters: ranks \(2, 2, 2, 9\)"):
+        RuleBaseLifecycle(settings(rule_base="reduced_adaptive", reduction_ranks=(2, 2, 2, 9)), DESIGN, CONSTANT)
+
+
+def test_checkpoints_name_the_design_when_it_is_a_named_one(tmp_path: Path) -> None:
+    out = tmp_path / "default.npz"
+    RuleBaseLifecycle(settings(checkpoint_out=str(out), reduction_ranks=DEFAULT_RANKS), StateDesign(),
+                      CONSTANT).save_checkpoint()
+    assert read_task(out)["design"] == "default"
+    RuleBaseLifecycle(settings(checkpoint_out=str(out)), DESIGN, CONSTANT).save_checkpoint()
+    assert "design" not in read_task(out), "a design of its own has no name"

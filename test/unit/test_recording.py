@@ -66,7 +66,10 @@ def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_p
             epsilon=0.1,
         )
     recording.log_singular_values(10**9, [np.array([3.0, 2.0, 1.0]), np.array([5.0, 0.1])], episode=6)
-    recording.log_reduction(10**9, error_bound=0.2, stored_full=1000, stored_reduced=80, episode=6)
+    recording.log_reduction(10**9, error_bound=0.2, stored_full=1000, stored_reduced=80, ranks=(2, 1),
+                            sets=(3, 2), episode=6)
+    recording.log_reduction(2 * 10**9, error_bound=0.0, stored_full=1200, stored_reduced=90, ranks=(3, 1),
+                            sets=(4, 2), episode=7)
     recording.close()
     rows = rrd_entities(path)
     assert rows["/episode/return"] == rows["/episode/length"] == rows["/episode/epsilon"] == 7
@@ -74,7 +77,9 @@ def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_p
     assert rows["/rates/success"] == rows["/rates/collision"] == rows["/rates/timeout"] == 7
     assert rows["/singular_values/latest/mode0"] == rows["/singular_values/latest/mode1"] == 1
     assert rows["/singular_values/history/mode1"] == 1
-    assert rows["/reduction/error_bound"] == 1
+    assert rows["/reduction/error_bound"] == rows["/reduction/stored"] == 2
+    for k in (0, 1):
+        assert rows[f"/reduction/ranks/mode{k}"] == rows[f"/reduction/sets/mode{k}"] == 2, "one point per report"
     assert rows["/arena/walls"] == 1, "unchanged walls are logged (static) once"
     for entity in ("/arena/obstacles/cylinders", "/arena/obstacles/boxes", "/arena/goal"):
         assert rows[entity] == 2, entity
@@ -124,7 +129,8 @@ def time_series_views(container: rrb.Container) -> list[rrb.TimeSeriesView]:
 @pytest.mark.parametrize("modes", [0, 11])
 def test_every_time_series_opens_on_the_whole_run(modes: int) -> None:
     views = time_series_views(blueprint(modes).root_container)
-    assert {view.origin for view in views} == {"episode/return", "rates", "singular_values/history"}
+    assert {view.origin for view in views} == {"episode/return", "rates", "singular_values/history",
+                                               "reduction/ranks", "reduction/stored"}
     for view in views:
         axis = view.properties["TimeAxis"].view_range.as_arrow_array()
         assert boundary_kinds(axis) == [("Infinite", "Infinite")], f"{view.origin}: x axis is not the whole run"
