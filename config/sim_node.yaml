@@ -3,6 +3,9 @@
 sim_node:
   ros__parameters:
     mode: lockstep                 # lockstep: one step per /cmd_vel; realtime: a timer every control_period
+    topics: fuzzy_q                # fuzzy_q: the project's topics | standard (realtime): /scan, /odom, /clock, /cmd_vel
+    stamped: false                 # topics standard: /cmd_vel is TwistStamped instead of Twist
+    real_time_factor: 1.0          # realtime: sim seconds per wall second
     pose_every_n_steps: 5          # /fuzzy_q/pose and /fuzzy_q/scan_sampled (monitor) every N steps and at episode ends
     arena_size: 8.0                # m, inner side of the square walled arena
     layout: random                 # random | cluttered | corridor | empty

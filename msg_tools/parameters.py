@@ -37,6 +37,10 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
     "sim_node": {
         "mode": ("lockstep: one step per /cmd_vel; realtime: a timer every control_period steps with the last command "
                  "held"),
+        "topics": ("fuzzy_q: the project's topics; standard (realtime only): a robot's /scan, /odom, /clock and "
+                   "/cmd_vel, episodes started by /fuzzy_q/reset and /goal_pose"),
+        "stamped": "topics standard: /cmd_vel is geometry_msgs/TwistStamped instead of Twist",
+        "real_time_factor": "realtime: sim seconds per wall second (a tick every control_period / real_time_factor s)",
         "pose_every_n_steps": ("publish /fuzzy_q/pose and /fuzzy_q/scan_sampled every N steps of an episode and at "
                                "every episode end (1 = every step), ≥ 1"),
         "arena_size": "inner side of the square walled arena (m)",
@@ -132,6 +136,14 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "trace_cutoff": "trace entries whose weight (γλ)^age falls below this are dropped",
         "seed": "seed of the exploration generator",
     },
+    "episode_runner": {
+        "first_seed": "seed of the first episode; episode i runs on seed first_seed + i (the seeds of fuzzy_q eval)",
+        "episodes": "episodes to run, ≥ 1",
+        "goal_subscribers": ("matched subscriptions of /goal_pose to wait for before the first episode (the sim and "
+                             "the driver)"),
+        "stall_timeout": "wall time (s) without a status of the current episode after which the run is stalled",
+        "odom_frame": "header.frame_id of the goals: the sim's odometry frame",
+    },
     "monitor_node": {
         "bind_address": ("address the live gRPC server and web viewer listen on (127.0.0.1: this host only; 0.0.0.0: "
                          "every interface)"),
@@ -152,7 +164,8 @@ _LENGTH = Range(1e-3, 1e3)
 """Lengths in metres."""
 RANGES: dict[str, dict[str, Range]] = {
     "sim_node": {
-        "pose_every_n_steps": Range(1, COUNT_MAX), "arena_size": _LENGTH, "obstacle_count": Range(0, 256),
+        "pose_every_n_steps": Range(1, COUNT_MAX), "real_time_factor": Range(1e-3, 1e3), "arena_size": _LENGTH,
+        "obstacle_count": Range(0, 256),
         "obstacle_size_min": _LENGTH, "obstacle_size_max": _LENGTH, "box_fraction": _RATIO, "min_gap": _LENGTH,
         "clearance": Range(0.0, 1e3), "min_start_goal_distance": Range(0.0, 1e3), "robot_radius": _LENGTH,
         "control_period": Range(1e-4, 60.0), "max_speed": Range(1e-3, 1e3), "max_yaw_rate": Range(0.0, 1e3),
@@ -172,6 +185,10 @@ RANGES: dict[str, dict[str, Range]] = {
         "step_size": _RATIO, "step_size_exponent": Range(0.0, 10.0), "epsilon_start": _RATIO, "epsilon_end": _RATIO,
         "epsilon_decay_steps": Range(0, COUNT_MAX), "temperature": Range(0.0, 1e12), "trace_decay": _RATIO,
         "trace_cutoff": _RATIO, "seed": Range(0, INT64_MAX),
+    },
+    "episode_runner": {
+        "first_seed": Range(0, INT64_MAX), "episodes": Range(1, COUNT_MAX), "goal_subscribers": Range(0, 1024),
+        "stall_timeout": Range(1e-3, 1e6),
     },
     "monitor_node": {
         "web_viewer_port": _PORT, "grpc_port": _PORT, "arena_every_n_steps": Range(1, COUNT_MAX),

@@ -35,6 +35,9 @@ reliable and best-effort publishers alike."""
 GOAL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                       durability=DurabilityPolicy.VOLATILE)
 """/goal_pose and /cmd_vel: RELIABLE, KEEP_LAST 10, VOLATILE, as RViz2's goal tool, teleop and Nav2 use."""
+ODOM_QOS = GOAL_QOS
+"""/odom as a simulator publishes it (RELIABLE, KEEP_LAST 10, VOLATILE, as Gazebo's odometry publisher): the
+sensor-data subscription of a driver matches it, and a reliable reader loses no pose."""
 STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """/fuzzy_q/goal_status: the latest status, latched for late subscribers."""
@@ -150,14 +153,22 @@ def decode_odometry(msg: Odometry) -> PlanarPose:
 
 
 def encode_odometry(x: float, y: float, yaw: float, *, stamp_ns: int = 0, frame_id: str = "odom",
-                    child_frame_id: str = "base_link") -> Odometry:
-    """An Odometry with the planar pose ``(x, y, yaw)`` (m, m, rad) and zero twist."""
+                    child_frame_id: str = "base_link", twist: ArrayLike = (0.0, 0.0, 0.0)) -> Odometry:
+    """An Odometry with the planar pose ``(x, y, yaw)`` (m, m, rad) in ``frame_id`` and the planar ``twist``
+    ``(vx, vy, wz)`` (m/s, m/s, rad/s) in ``child_frame_id`` (zero by default); a non-finite twist -> FuzzyQError."""
     msg = Odometry()
     msg.header.stamp = _time(stamp_ns)
     msg.header.frame_id, msg.child_frame_id = frame_id, child_frame_id
     msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
     msg.pose.pose.orientation = quaternion_of(yaw)
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.angular.z = _finite(twist)
     return msg
+
+
+def decode_odometry_twist(msg: Odometry) -> np.ndarray:
+    """The planar twist of an Odometry as the (3,) ``(linear.x, linear.y, angular.z)`` in ``child_frame_id``."""
+    twist = msg.twist.twist
+    return np.array((twist.linear.x, twist.linear.y, twist.angular.z))
 
 
 def decode_pose_stamped(msg: PoseStamped) -> PlanarPose:

@@ -18,6 +18,7 @@ EPISODE_TOPIC = "/fuzzy_q/episode"
 SINGULAR_VALUES_TOPIC = "/fuzzy_q/singular_values"
 REDUCTION_TOPIC = "/fuzzy_q/reduction"
 CLOCK_TOPIC = "/clock"
+RESET_TOPIC = "/fuzzy_q/reset"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 
 ROBOT_FRAME = "base_link"
@@ -61,3 +62,6 @@ ARENA_QOS = reliable_qos(1, DurabilityPolicy.TRANSIENT_LOCAL)
 
 DIAGNOSTICS_QOS = reliable_qos(10, DurabilityPolicy.VOLATILE)
 """/diagnostics: each node's counters at 1 Hz."""
+
+RESET_QOS = reliable_qos(10, DurabilityPolicy.VOLATILE)
+"""/fuzzy_q/reset: episode requests to the realtime sim; a request is for now, not for a sim that joins later."""

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config"
 RCLPY_OWN = {"use_sim_time", "start_type_description_service"}
 """Parameters every rclpy node declares itself."""
-NODES = ["sim_node", "learner_node", "monitor_node", "policy_node"]
+NODES = ["sim_node", "learner_node", "monitor_node", "policy_node", "episode_runner"]
 STARTS_WITH = {"policy_node": {"policy": "straight"}}
 """Overrides a node needs to start without a checkpoint; for these the declared default is the table's."""
 
@@ -31,6 +31,10 @@ def _node_class(name: str) -> type:
         from fuzzy_q_ros.nodes.policy_node import PolicyNode
 
         return PolicyNode
+    if name == "episode_runner":
+        from fuzzy_q_ros.nodes.episode_runner import EpisodeRunner
+
+        return EpisodeRunner
     from fuzzy_q_ros.nodes.monitor_node import MonitorNode
 
     return MonitorNode
