@@ -29,6 +29,7 @@ import numpy as np
 
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.reduction.fast_adaption import orthonormalise
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
 from fuzzy_q_ros.reduction.tensor import multi_mode_product, unfold
 
@@ -183,3 +184,45 @@ def reduce_rule_base(
     if np.shape(q) != expected:
         raise FuzzyQError(f"consequents of shape {np.shape(q)} do not fit the partitions {expected}")
     return replace(hosvd(q, ranks=ranks, tol=tol), partitions=partitions, action_partition=action_partition)
+
+
+def reduce_factored(
+    core: np.ndarray,
+    bases: Sequence[np.ndarray],
+    partitions: Sequence[RuspiniPartition],
+    action_partition: RuspiniPartition,
+    *,
+    ranks: Sequence[int] | None = None,
+    tol: float | None = None,
+) -> ReducedRuleBase:
+    """Method 1 on a rule base held in reduced form, q = G ×_1 U_1 … ×_N U_N (core (r_1, …, r_N), bases (I_n, r_n)),
+    without forming q (a design whose full tensor would not fit in memory can be reduced).
+
+    The bases are made orthonormal first (U_n = Q_n R_n, G ← G ×_n R_n). With orthonormal Q_n the n-mode unfolding
+    of q is Q_n G_(n) (⊗ Q_k)ᵀ, whose left singular vectors are Q_n V_n and whose singular values are those of G_(n):
+    so the HOSVD of q is the HOSVD of G, G = S ×_n V_n, with bases Q_n V_n, and every mode's singular values are G's,
+    padded with zeros to I_n. ``ranks`` (at most the stored r_n: the singular values beyond are 0) and ``tol`` as for
+    :func:`hosvd`; cost O(∏ r_n · Σ r_n + Σ I_n r_n²).
+    """
+    core, bases = orthonormalise(np.asarray(core, dtype=float), [np.asarray(basis, dtype=float) for basis in bases])
+    shape = tuple(basis.shape[0] for basis in bases)
+    expected = (*(p.size for p in partitions), action_partition.size)
+    if shape != expected:
+        raise FuzzyQError(f"bases of sizes {shape} do not fit the partitions {expected}")
+    if ranks is not None:
+        ranks = _validated_ranks(ranks, shape)
+        if any(rank > stored for rank, stored in zip(ranks, core.shape, strict=True)):
+            raise FuzzyQError(f"ranks {ranks} exceed the ranks {core.shape} the rule base is stored at (its singular "
+                              "values beyond them are 0)")
+    small = hosvd(core, ranks=ranks, tol=tol)
+    return ReducedRuleBase(
+        core=small.core,
+        bases=tuple(np.ascontiguousarray(q @ v) for q, v in zip(bases, small.bases, strict=True)),
+        singular_values=tuple(np.concatenate([values, np.zeros(size - values.size)])
+                              for values, size in zip(small.singular_values, shape, strict=True)),
+        error_bound=small.error_bound,
+        frobenius_error=small.frobenius_error,
+        norm=small.norm,
+        partitions=tuple(partitions),
+        action_partition=action_partition,
+    )

@@ -11,8 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from tensorly.decomposition import tucker
 
+from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.reduction.hosvd import ZERO_RTOL, hosvd, ranks_for_tolerance
+from fuzzy_q_ros.reduction.hosvd import ZERO_RTOL, hosvd, ranks_for_tolerance, reduce_factored
 from fuzzy_q_ros.reduction.tensor import multi_mode_product, unfold
 
 
@@ -226,3 +227,38 @@ def full_inference(tensor: np.ndarray, memberships: list[np.ndarray]) -> np.ndar
     for m in memberships[1:]:
         value = np.einsum("bi,bi...->b...", m, value)
     return value
+
+
+@given(st.integers(0, 2**32 - 1), st.lists(st.tuples(st.integers(2, 6), st.integers(1, 6)), min_size=2, max_size=4),
+       st.data())
+@settings(max_examples=40, deadline=None)
+def test_the_hosvd_of_a_factored_tensor_is_computed_from_its_core_and_bases(seed: int, modes: list,
+                                                                           data: st.DataObject) -> None:
+    rng = np.random.default_rng(seed)
+    shape = tuple(size for size, _ in modes)
+    stored = tuple(min(rank, size) for size, rank in modes)
+    core = rng.standard_normal(stored)
+    bases = [rng.standard_normal((size, rank)) for size, rank in zip(shape, stored, strict=True)]
+    tensor = multi_mode_product(core, bases)
+    ranks = tuple(data.draw(st.integers(1, rank)) for rank in stored)
+    partitions = [RuspiniPartition(np.linspace(0.0, 1.0, size)) for size in shape[:-1]]
+    factored = reduce_factored(core, bases, partitions, RuspiniPartition(np.linspace(0.0, 1.0, shape[-1])), ranks=ranks)
+    direct = hosvd(tensor, ranks=ranks)
+    assert factored.ranks == direct.ranks == ranks and factored.shape == shape
+    scale = max(1.0, float(np.linalg.norm(tensor)))
+    for ours, theirs in zip(factored.singular_values, direct.singular_values, strict=True):
+        np.testing.assert_allclose(ours, theirs, atol=1e-9 * scale)
+    assert factored.error_bound == pytest.approx(direct.error_bound, abs=1e-9 * scale)
+    np.testing.assert_allclose(factored.to_tensor(), direct.to_tensor(), atol=1e-9 * scale)
+    for basis in factored.bases:
+        np.testing.assert_allclose(basis.T @ basis, np.eye(basis.shape[1]), atol=1e-9)
+
+
+def test_a_factored_tensor_is_not_reduced_beyond_its_stored_ranks() -> None:
+    rng = np.random.default_rng(0)
+    core, bases = rng.standard_normal((2, 2)), [rng.standard_normal((4, 2)), rng.standard_normal((3, 2))]
+    partition, action = RuspiniPartition(np.linspace(0, 1, 4)), RuspiniPartition(np.linspace(0, 1, 3))
+    with pytest.raises(FuzzyQError, match=r"ranks \(3, 2\) exceed the ranks \(2, 2\)"):
+        reduce_factored(core, bases, [partition], action, ranks=(3, 2))
+    with pytest.raises(FuzzyQError, match="do not fit the partitions"):
+        reduce_factored(core, bases, [action], action)
