@@ -35,6 +35,7 @@ from fuzzy_q_ros.core.rule_base import RuleGrid, partitions_from_arrays, state_c
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.reduced.residuals import RankGrowth, ResidualTracking
+from fuzzy_q_ros.reduced.sketch import ResidualSketch, SketchedGrowth
 from fuzzy_q_ros.reduction.fast_adaption import orthonormalise
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
 from fuzzy_q_ros.reduction.refinement import plan_refinement, refine_consequents, refine_reduced
@@ -57,6 +58,8 @@ class ReducedFiring:
     upper_weights: np.ndarray
     version: int = -1
     reduced: list[np.ndarray] = field(default_factory=list)
+    stacked: np.ndarray | None = None
+    """(N, max r_n) the reduced memberships, zero-padded to the largest rank."""
     left: np.ndarray | None = None
     """(∏_{n<h} r_n,) the Kronecker product of the first h reduced memberships (h of ``_split``)."""
     right: np.ndarray | None = None
@@ -66,7 +69,7 @@ class ReducedFiring:
     table_update: int = -1
 
 
-class ReducedValueFunction(RuleGrid, ResidualTracking):
+class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
     """A reduced rule base learned in its reduced form; implements the ``ValueFunction`` protocol.
 
     Parameters
@@ -86,6 +89,12 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
     track_residuals : bool
         Accumulate the unrepresented updates R_n (default). ``False`` only with fixed ranks: the updates of the
         core are the same, the R_n are not kept (cheaper per step; residual norms and profiles are unavailable).
+    residual_sketch : int
+        0 (default): the exact accumulators R_n (:mod:`fuzzy_q_ros.reduced.residuals`). p > 0: their rank-p
+        random sketches (:mod:`fuzzy_q_ros.reduced.sketch`), O(Σ I_n p) per update instead of several core-sized
+        products; norms and profiles are estimates, and a growth starts its new core slice at zero.
+    sketch_seed : int
+        Seed of the sketches' test matrices.
     """
 
     checkpoint_kind = "reduced_learning"
@@ -101,6 +110,8 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
         max_ranks: Sequence[int] | None = None,
         max_parameters: int | None = None,
         track_residuals: bool = True,
+        residual_sketch: int = 0,
+        sketch_seed: int = 0,
     ) -> None:
         super().__init__(partitions, action_partition)
         core = np.asarray(core, dtype=float)
@@ -131,7 +142,13 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
             raise FuzzyQError(f"max_parameters must be an integer >= the stored parameters {self.stored_parameters} "
                               f"or None, got {max_parameters!r}")
         self.max_parameters = None if max_parameters is None else int(max_parameters)
-        self._residuals = [np.zeros((size, self.core.size // rank)) if track_residuals else np.zeros((size, 0))
+        if isinstance(residual_sketch, bool) or not isinstance(residual_sketch, int) or residual_sketch < 0 or (
+                residual_sketch and not track_residuals):
+            raise FuzzyQError(f"residual_sketch must be an integer >= 0, and 0 when residuals are not tracked, got "
+                              f"{residual_sketch!r}")
+        self.sketch = ResidualSketch(self.shape, self.ranks, residual_sketch, sketch_seed) if residual_sketch else None
+        exact = track_residuals and not residual_sketch
+        self._residuals = [np.zeros((size, self.core.size // rank)) if exact else np.zeros((size, 0))
                            for size, rank in zip(self.shape, self.ranks, strict=True)]
         self.version = 0
         self.updates = 0
@@ -139,23 +156,26 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
         self._recent: list[tuple[object, ReducedFiring]] = []
         self._layout_version = -1
         self._split_version = -1
+        self._sketch_version = -1
         self._reset_buffer()
 
     @classmethod
     def from_reduced(cls, reduced: ReducedRuleBase, partitions: Sequence[RuspiniPartition],
                      action_partition: RuspiniPartition, *, growth_threshold: float | None = None,
                      max_ranks: Sequence[int] | None = None, max_parameters: int | None = None,
-                     track_residuals: bool = True) -> ReducedValueFunction:
+                     track_residuals: bool = True, residual_sketch: int = 0) -> ReducedValueFunction:
         """From the result of :func:`fuzzy_q_ros.reduction.hosvd.hosvd` on a rule base's q (state modes, then
         action)."""
         return cls(reduced.core, reduced.bases, partitions, action_partition, growth_threshold=growth_threshold,
-                   max_ranks=max_ranks, max_parameters=max_parameters, track_residuals=track_residuals)
+                   max_ranks=max_ranks, max_parameters=max_parameters, track_residuals=track_residuals,
+                   residual_sketch=residual_sketch)
 
     @classmethod
     def from_scratch(cls, partitions: Sequence[RuspiniPartition], action_partition: RuspiniPartition,
                      ranks: Sequence[int], *, growth_threshold: float | None = None,
-                     max_ranks: Sequence[int] | None = None,
-                     max_parameters: int | None = None) -> ReducedValueFunction:
+                     max_ranks: Sequence[int] | None = None, max_parameters: int | None = None,
+                     track_residuals: bool = True, residual_sketch: int = 0,
+                     sketch_seed: int = 0) -> ReducedValueFunction:
         """Q̃ = 0 in the reduced form, never the full tensor: core zeros of shape ``ranks`` and, per mode, the first
         r_n of the orthonormal polynomials on the mode's centres (:func:`polynomial_basis`: constant, linear, …),
         the smooth functions a value function is made of first; the data then grows the ranks where they do not
@@ -166,7 +186,8 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
         centres = [partition.centres for partition in partitions] + [action_partition.centres]
         bases = [polynomial_basis(c, int(r)) for c, r in zip(centres, ranks, strict=True)]
         return cls(np.zeros([int(r) for r in ranks]), bases, partitions, action_partition,
-                   growth_threshold=growth_threshold, max_ranks=max_ranks, max_parameters=max_parameters)
+                   growth_threshold=growth_threshold, max_ranks=max_ranks, max_parameters=max_parameters,
+                   track_residuals=track_residuals, residual_sketch=residual_sketch, sketch_seed=sketch_seed)
 
     @property
     def ranks(self) -> tuple[int, ...]:
@@ -183,16 +204,24 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
         """R_n per mode, shapes (I_n, ∏_{k≠n} r_k), with every buffered update added (FuzzyQError if untracked)."""
         if not self.track_residuals:
             raise FuzzyQError("residuals are not tracked (track_residuals=False)")
+        if self.sketch is not None:
+            raise FuzzyQError("the residuals are sketched (residual_sketch > 0): only their estimated norms and "
+                              "profiles are kept")
         self._flush()
         return self._residuals
 
     @property
     def residual_norms(self) -> tuple[float, ...]:
-        """‖R_n‖_F per mode: the accumulated update each mode's basis could not represent."""
+        """‖R_n‖_F per mode: the accumulated update each mode's basis could not represent (estimated when
+        sketched)."""
+        if self.sketch is not None:
+            return self.sketch.norms()
         return tuple(float(np.linalg.norm(residual)) for residual in self.residuals)
 
     def residual_profile(self, mode: int) -> np.ndarray:
         """(I_n,) row norms of R_n: which antecedent sets of ``mode`` carry the unrepresented updates."""
+        if self.sketch is not None:
+            return self.sketch.profile(mode)
         return np.linalg.norm(self.residuals[mode], axis=1)
 
     def singular_values(self) -> tuple[np.ndarray, ...]:
@@ -241,7 +270,7 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
             stacked = (1.0 - weights) * rows[index] + weights * rows[index + 1]
             firing.reduced = [stacked[mode, :rank] for mode, rank in enumerate(ranks)]
             head = self._split()
-            firing.table = None
+            firing.stacked, firing.table = stacked, None
             firing.left, firing.right = _kron(firing.reduced[:head]), _kron(firing.reduced[head:])
             firing.version = self.version
         return firing.reduced
@@ -279,7 +308,9 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
         dger(scale, right, firing.left, a=self.core.reshape(firing.left.size, right.size).T, overwrite_a=True)
         self._patch_tables(firing, scale * action_row)
         self.updates += 1
-        if self.track_residuals:
+        if self.sketch is not None:
+            self._sketch_update(firing, action, scale)
+        elif self.track_residuals:
             self._buffer(firing, action, [*reduced, action_row], scale)
 
     def refine(self, mode: int, new_centres: ArrayLike) -> None:
@@ -302,7 +333,10 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
         core, bases = orthonormalise(refined.core, refined.bases)
         self.core = np.ascontiguousarray(core)
         self.bases = list(bases)
-        if self.track_residuals:
+        if self.sketch is not None:
+            interpolated = refine_consequents(self.sketch.sketches[mode], 0, refinement)
+            self.sketch.refined(mode, interpolated, bases[mode])
+        elif self.track_residuals:
             change = bases[mode].T @ refined.bases[mode]
             for other in range(len(self.bases)):
                 if other != mode:
@@ -320,7 +354,9 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
         """``core``, ``basis_<k>``, ``residual_<k>`` per mode, ``state_centres_<n>``, ``action_centres``."""
         arrays = {"core": self.core, "action_centres": self.action_partition.centres}
         arrays.update({f"basis_{k}": basis for k, basis in enumerate(self.bases)})
-        if self.track_residuals:
+        if self.sketch is not None:
+            arrays.update(self.sketch.arrays())
+        elif self.track_residuals:
             arrays.update({f"residual_{k}": residual for k, residual in enumerate(self.residuals)})
         return {**arrays, **state_centre_arrays(self.partitions)}
 
@@ -330,6 +366,8 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
             "state_sizes": list(self.antecedents.shape), "n_actions": self.n_actions, "ranks": list(self.ranks),
             "growth_threshold": self.growth_threshold, "max_ranks": list(self.max_ranks), "updates": self.updates,
             "track_residuals": self.track_residuals, "max_parameters": self.max_parameters,
+            "residual_sketch": 0 if self.sketch is None else self.sketch.width,
+            "sketch_seed": 0 if self.sketch is None else self.sketch.seed,
             "growths": [[g.update, g.mode, g.rank, g.residual_norm] for g in self.growths],
         }
 
@@ -347,9 +385,14 @@ class ReducedValueFunction(RuleGrid, ResidualTracking):
             tracked = meta.get("track_residuals", True)
             value_function = cls(arrays["core"], bases, partitions, RuspiniPartition(arrays["action_centres"]),
                                  growth_threshold=meta["growth_threshold"], max_ranks=meta["max_ranks"],
-                                 max_parameters=meta.get("max_parameters"), track_residuals=tracked)
-            residuals = ([np.asarray(arrays[f"residual_{k}"], dtype=float) for k in range(n_states + 1)] if tracked
+                                 max_parameters=meta.get("max_parameters"), track_residuals=tracked,
+                                 residual_sketch=int(meta.get("residual_sketch", 0)),
+                                 sketch_seed=int(meta.get("sketch_seed", 0)))
+            exact = tracked and value_function.sketch is None
+            residuals = ([np.asarray(arrays[f"residual_{k}"], dtype=float) for k in range(n_states + 1)] if exact
                          else value_function._residuals)
+            if value_function.sketch is not None:
+                value_function.sketch.restore(arrays)
         except KeyError as error:
             raise FuzzyQError(f"checkpoint {path}: missing entry {error} of a reduced-learning rule base") from None
         except (TypeError, ValueError) as error:
