@@ -14,6 +14,9 @@ from fuzzy_q_ros.core.checkpoint import load_learner, save_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
+from fuzzy_q_ros.navigation.designs import design_named
+from fuzzy_q_ros.reduced.learning import ReducedValueFunction
+from fuzzy_q_ros.reduction.hosvd import hosvd
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
 
 
@@ -93,11 +96,43 @@ def test_bad_input_exits_2_with_a_message(trained: tuple[Path, FuzzyQLearner], t
     assert not (tmp_path / "x.npz").exists()
 
 
-def test_missing_or_reduced_checkpoint_is_refused(trained: tuple[Path, FuzzyQLearner], tmp_path: Path) -> None:
+def test_a_missing_checkpoint_is_refused(tmp_path: Path) -> None:
     result = fuzzy_q("compress", "--checkpoint", tmp_path / "absent.npz", "--out", tmp_path / "x.npz")
     assert result.returncode == 2 and "Traceback" not in result.stderr
-    path, _ = trained
+
+
+def test_reduced_and_reduced_learning_checkpoints_are_compressed_from_core_and_bases(
+        trained: tuple[Path, FuzzyQLearner], tmp_path: Path) -> None:
+    path, learner = trained
+    full = learner.value_function
+    exact = hosvd(full.q)
+    adaptive = ReducedValueFunction(exact.core, exact.bases, full.partitions, full.action_partition,
+                                    growth_threshold=0.5)
+    learning = save_learner(tmp_path / "learning.npz", FuzzyQLearner(adaptive, learner.config))
     reduced = tmp_path / "reduced.npz"
-    assert fuzzy_q("compress", "--checkpoint", path, "--out", reduced).returncode == 0
-    again = fuzzy_q("compress", "--checkpoint", reduced, "--out", tmp_path / "y.npz")
-    assert again.returncode == 2 and "needs 'full'" in again.stderr
+    assert fuzzy_q("compress", "--checkpoint", path, "--ranks", "3,3,3,3,4", "--out", reduced).returncode == 0
+    for source, kind in ((learning, "reduced_learning"), (reduced, "reduced")):
+        out = tmp_path / f"again-{kind}.npz"
+        result = fuzzy_q("compress", "--checkpoint", source, "--ranks", "2,2,2,2,3", "--out", out, "--json")
+        assert result.returncode == 0, result.stderr
+        report = json.loads(result.stdout)
+        represented = load_learner(source).value_function.to_tensor()
+        direct = hosvd(represented, ranks=(2, 2, 2, 2, 3))
+        assert report["kind"] == kind and report["ranks"] == [2, 2, 2, 2, 3]
+        assert report["error_bound"] == pytest.approx(direct.error_bound, rel=1e-9)
+        assert report["max_error"] <= report["error_bound"] + 1e-10
+        assert [len(v) for v in report["singular_values"]] == list(full.shape)
+        np.testing.assert_allclose(load_learner(out).value_function.to_tensor(), direct.to_tensor(), atol=1e-9)
+    beyond = fuzzy_q("compress", "--checkpoint", reduced, "--ranks", "3,3,3,3,5", "--out", tmp_path / "y.npz")
+    assert beyond.returncode == 2 and "exceed the ranks (3, 3, 3, 3, 4)" in beyond.stderr
+
+
+def test_a_design_too_large_to_hold_is_refused_with_its_size(tmp_path: Path) -> None:
+    dense = design_named("dense")
+    scratch = ReducedValueFunction.from_scratch(dense.partitions(), RuspiniPartition(dense.action_angles),
+                                                (2,) * 11)
+    path = save_learner(tmp_path / "dense.npz", FuzzyQLearner(scratch, FQLConfig(step_size_schedule="constant")))
+    result = fuzzy_q("compress", "--checkpoint", path, "--out", tmp_path / "x.npz")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "would hold 1.16e10 consequents (93 GB as float64)" in result.stderr
+    assert not (tmp_path / "x.npz").exists()

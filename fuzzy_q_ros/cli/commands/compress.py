@@ -2,16 +2,23 @@
 trained rule base.
 
 Reads a learner checkpoint holding a full rule base (consequents ``q`` of shape (I_1, …, I_N, U) with its
-partitions), reduces it by HOSVD (exact without ``--ranks``/``--tol``), optionally applies the SN/NN transforms
+partitions) or a reduced one (kind ``reduced``, or ``reduced_learning`` as rank-adaptive learning writes it), reduces
+it by HOSVD (exact without ``--ranks``/``--tol``; a reduced one from its core and bases,
+:func:`~fuzzy_q_ros.reduction.hosvd.reduce_factored`, at most to its stored ranks), optionally applies the SN/NN
+transforms
 (Remark 1), writes a learner checkpoint of kind ``reduced`` (core, bases, singular values, partitions, ``q`` = the
-reduced tensor; the same hyper-parameters, counters and RNG state, so ``load_learner`` resumes from it) and
-reports the ranks, every mode's singular values, the Remark 2 bound beside the actual largest error over the grid
-and over random states, and the stored parameters and multiply-adds per inference, full vs reduced.
+reduced tensor; the same hyper-parameters, counters, RNG state and task (the robot), so ``load_learner`` resumes
+from it) and reports the ranks, every mode's singular values, the Remark 2 bound beside the actual largest error
+over the grid and over random states, and the stored parameters and multiply-adds per inference, full vs reduced.
+The written checkpoint holds the represented tensor ``q``, so a rule base whose full tensor would exceed
+:data:`~fuzzy_q_ros.navigation.lifecycle.MAX_FULL_CONSEQUENTS` consequents (the ``dense`` design) is refused, naming
+its size.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +33,8 @@ RANDOM_STATES = 2000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--checkpoint", type=Path, required=True, help="checkpoint of a trained (full) rule base")
+    parser.add_argument("--checkpoint", type=Path, required=True,
+                        help="checkpoint of a trained rule base (full, reduced or reduced-learning)")
     parser.add_argument("--ranks", type=parse_ranks, help="ranks per mode, state modes then the action mode: r1,r2,…")
     parser.add_argument("--tol", type=float, help="absolute error bound to meet (Q units); chooses the ranks")
     parser.add_argument("--snnn", action="store_true", help="sum-normalised, non-negative bases (Remark 1)")
@@ -47,11 +55,12 @@ def parse_ranks(text: str) -> tuple[int, ...]:
 
 def compress(args: argparse.Namespace) -> dict:
     """Reduce, measure and write; return the report (see the module docstring)."""
-    from fuzzy_q_ros.core.checkpoint import load_learner, save_learner
+    from fuzzy_q_ros.core.checkpoint import load_learner, read_task, save_learner
     from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
     from fuzzy_q_ros.core.rule_base import RuleBase
+    from fuzzy_q_ros.navigation.lifecycle import refuse_unholdable
     from fuzzy_q_ros.reduction.cost import reduction_cost
-    from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
+    from fuzzy_q_ros.reduction.hosvd import reduce_factored, reduce_rule_base
     from fuzzy_q_ros.reduction.snnn import snnn
 
     if args.normal and not args.snnn:
@@ -60,10 +69,16 @@ def compress(args: argparse.Namespace) -> dict:
         raise FuzzyQError(f"--out {args.out} would overwrite the input checkpoint")
     learner = load_learner(args.checkpoint)
     rule_base = learner.value_function
-    if not isinstance(rule_base, RuleBase):
-        raise FuzzyQError(f"{args.checkpoint} holds a {rule_base.checkpoint_kind!r} rule base, compress needs 'full'")
-    reduced = reduce_rule_base(rule_base.q, rule_base.partitions, rule_base.action_partition,
-                               ranks=args.ranks, tol=args.tol)
+    refuse_unholdable(math.prod(rule_base.shape), f"{args.checkpoint}: the reduced checkpoint's q (the represented "
+                                                  "tensor)")
+    if isinstance(rule_base, RuleBase):
+        reduced = reduce_rule_base(rule_base.q, rule_base.partitions, rule_base.action_partition,
+                                   ranks=args.ranks, tol=args.tol)
+        tensor = rule_base.q
+    else:
+        reduced = reduce_factored(rule_base.core, rule_base.bases, rule_base.partitions, rule_base.action_partition,
+                                  ranks=args.ranks, tol=args.tol)
+        tensor = rule_base.to_tensor()
     report: dict = {}
     if args.snnn:
         reduced, checks = snnn(reduced, normal=args.normal)
@@ -71,21 +86,22 @@ def compress(args: argparse.Namespace) -> dict:
             {"row_sum_error": c.row_sum_error, "min_entry": c.min_entry, "normality": c.normality.tolist()}
             for c in checks
         ]
-    grid_error = float(np.max(np.abs(rule_base.q - reduced.to_tensor())))
+    grid_error = float(np.max(np.abs(tensor - reduced.to_tensor())))
     rng = np.random.default_rng(args.seed)
     low = np.array([p.centres[0] for p in rule_base.partitions])
     high = np.array([p.centres[-1] for p in rule_base.partitions])
     states = rng.uniform(low, high, size=(RANDOM_STATES, low.size))
-    full_values = rule_base.q_values_batch(states)
+    full_values = np.array([rule_base.q_values(rule_base.firing(s)) for s in states])
     reduced_values = np.array([reduced.q_values(reduced.firing(s)) for s in states])
     state_error = float(np.max(np.abs(full_values - reduced_values)))
     greedy = float(np.mean(full_values.argmax(axis=1) == reduced_values.argmax(axis=1)))
     cost = reduction_cost(rule_base.shape, reduced.ranks)
     compressed = FuzzyQLearner(reduced, learner.config, learner.rng)
     compressed.episode, compressed.global_step = learner.episode, learner.global_step
-    save_learner(args.out, compressed)
+    save_learner(args.out, compressed, task=read_task(args.checkpoint))
     return {
         "checkpoint": str(args.out),
+        "kind": rule_base.checkpoint_kind,
         "shape": list(rule_base.shape),
         "ranks": list(reduced.ranks),
         "singular_values": [values.tolist() for values in reduced.singular_values],
