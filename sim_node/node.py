@@ -35,8 +35,9 @@ while the robot senses for a driver, the ring scan on ``/scan`` (sensor-data QoS
 ``/cmd_vel`` as ``Twist``, or ``TwistStamped`` with ``stamped`` (the header is ignored). Episodes are run by an
 episode runner: ``/fuzzy_q/reset`` (``std_msgs/UInt64``) resets the world to an episode seed at the next tick
 (arena and ``reset`` status published, the robot still); the first ``/goal_pose`` after it starts the episode: the
-held command is zeroed, the next tick publishes the first scan, and from the tick after that every tick steps the
-world with the latest command, so a driver that answers each scan within a tick drives exactly the lockstep
+held command is zeroed, the second tick after the goal publishes the first scan (a whole tick for the driver to
+take the goal, which reaches it and the sim at about the same time), and from the tick after that every tick steps
+the world with the latest command, so a driver that answers each scan within a tick drives exactly the lockstep
 episode. After a terminal step the robot stands still (scans and odometry go on) until the next reset. A tick at
 which no command came since the last scan is counted ``late_commands``; the time from a scan to the first command
 after it is on ``/diagnostics`` (``command_latency_us_p50`` / ``_p99``). ``/goal`` is not published: a robot does
@@ -106,8 +107,11 @@ COUNTERS = ("commands", "accepted", "rejected_stale", "rejected_duplicate", "rej
 STANDARD_COUNTERS = ("resets", "rejected_reset", "goal_poses", "rejected_goal_pose", "late_commands")
 """The counters of ``topics: standard`` besides :data:`COUNTERS`."""
 PHASES = ("waiting", "ready", "running", "ended")
-"""``topics: standard``: reset, waiting for a goal; goal received, the next tick publishes the first scan;
-stepping on every tick; terminal step done, standing still until the next reset."""
+"""``topics: standard``: reset, waiting for a goal; goal received, the second tick after it publishes the first
+scan; stepping on every tick; terminal step done, standing still until the next reset."""
+FIRST_SCAN_AFTER_GOAL_TICKS = 2
+"""``topics: standard``: the tick after a goal that publishes the episode's first scan: the second, so that a driver
+has taken the goal before the scan it decides on (the goal reaches the sim and the driver at about the same time)."""
 
 
 def node_parameters() -> dict[str, object]:
@@ -197,6 +201,7 @@ class SimNode(Node):
         self._held: Observation = self.world.reset()
         """The observation the robot stands at (republished while it does not move)."""
         self._twist: BodyTwist = ZERO_TWIST
+        self._first_scan_tick = 0
         self._scan_sent_at: float | None = None
         """perf_counter of the last scan published for a decision, until a command comes after it."""
         self.latencies: deque[float] = deque(maxlen=LATENCY_WINDOW)
@@ -279,6 +284,7 @@ class SimNode(Node):
         self.counters["goal_poses"] += 1
         if self.phase == "waiting":
             self.phase = "ready"
+            self._first_scan_tick = self.step_counter + FIRST_SCAN_AFTER_GOAL_TICKS
             self._command = (0.0, 0.0, 0.0)
 
     def on_standard_tick(self) -> None:
@@ -293,9 +299,10 @@ class SimNode(Node):
         if self.phase == "running":
             self._standard_step()
             return
+        first_scan = self.phase == "ready" and self.step_counter >= self._first_scan_tick
         self._twist = ZERO_TWIST
-        self._publish_robot(self._held, scan=self.phase != "waiting")
-        if self.phase == "ready":
+        self._publish_robot(self._held, scan=self.phase == "ended" or first_scan)
+        if first_scan:
             self.phase = "running"
 
     def _begin_standard_episode(self) -> None:
