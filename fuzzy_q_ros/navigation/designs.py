@@ -13,11 +13,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
+from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
+from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError, check_choice
+from fuzzy_q_ros.navigation.defaults import DEFAULT_RANKS, REDUCED_STEP_SIZE, learner_config
 from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.reduced.learning import ReducedValueFunction
 
 DESIGNS: dict[str, StateDesign] = {
     "default": StateDesign(),
@@ -45,3 +50,48 @@ def design_named(name: str, **overrides: object) -> StateDesign:
 def full_consequents(design: StateDesign) -> int:
     """∏ I_n · U: the consequents a full rule base of ``design`` would store (never allocated here)."""
     return math.prod(partition.size for partition in design.partitions()) * design.actions
+
+
+@dataclass(frozen=True)
+class ScratchRecipe:
+    """How a design is learned in the reduced form from the first step (Q̃ = 0, polynomial bases,
+    :meth:`~fuzzy_q_ros.reduced.learning.ReducedValueFunction.from_scratch`); the values are measured choices
+    (docs/decisions/0020-dense-design.md)."""
+
+    ranks: tuple[int, ...]
+    """Initial ranks, one per state mode and the action mode."""
+    growth_threshold: float | None
+    """Estimated ‖R_n‖_F that grows a mode (None: fixed ranks, no residual statistics)."""
+    max_parameters: int | None
+    """Stored-size budget of the growth."""
+    residual_sketch: int
+    """Width p of the residual sketches (0 with fixed ranks)."""
+    step_size: float
+    """The constant α of eq. 7."""
+    steps: int
+    """The training budget of the learning bench for this design."""
+
+
+RECIPES: dict[str, ScratchRecipe] = {
+    "default": ScratchRecipe(ranks=DEFAULT_RANKS, growth_threshold=None, max_parameters=None, residual_sketch=0,
+                             step_size=REDUCED_STEP_SIZE, steps=300_000),
+    "dense": ScratchRecipe(ranks=(*DEFAULT_RANKS[:-1], 8), growth_threshold=None, max_parameters=None,
+                           residual_sketch=0, step_size=REDUCED_STEP_SIZE, steps=600_000),
+}
+"""The recipe of each named design."""
+
+
+def scratch_learner(name: str, steps: int, seed: int, recipe: ScratchRecipe | None = None,
+                    **overrides: object) -> FuzzyQLearner:
+    """A learner on the reduced form of design ``name`` from scratch, by its recipe (or ``recipe``), with
+    :func:`~fuzzy_q_ros.navigation.defaults.learner_config`'s exploration for ``steps`` steps and ``overrides``
+    of the learner's configuration; the full tensor is never allocated."""
+    design, recipe = design_named(name), recipe or RECIPES[name]
+    partitions, actions = design.partitions(), RuspiniPartition(design.action_angles)
+    growing = recipe.growth_threshold is not None
+    value_function = ReducedValueFunction.from_scratch(
+        partitions, actions, recipe.ranks, growth_threshold=recipe.growth_threshold,
+        max_parameters=recipe.max_parameters, track_residuals=growing, residual_sketch=recipe.residual_sketch)
+    config: FQLConfig = learner_config(steps, seed, step_size=recipe.step_size, step_size_schedule="constant",
+                                       **overrides)
+    return FuzzyQLearner(value_function, config)
