@@ -29,6 +29,13 @@ rear sectors 3-5 at rank 2, goal distance 3 (its set at 0 m never fires: the goa
 action 6 (about 20x fewer stored parameters; docs/decisions)."""
 GROWTH_THRESHOLD = 0.25
 """‖R_n‖_F (Q̃ units) that grows a mode's rank in rank-adaptive reduced learning."""
+REDUCED_STEP_SIZE = 0.2
+"""The constant α of ``fuzzy_q train --rule-base reduced|reduced_adaptive`` (learning in the reduced form keeps no
+per-rule visit counts, so the ``visits`` schedule is not available; the learning bench uses the same α)."""
+ADAPTIVE_MAX_PARAMETERS = 500_000
+"""The stored-size budget of rank growth of ``fuzzy_q train --rule-base reduced_adaptive`` (4 MB as float64): about
+5x what learning from scratch starts with at :data:`DEFAULT_RANKS` (105,363 parameters on either named design), a
+quarter of the default design's full rule base, 2.3·10^4 times fewer than the dense design's."""
 ROLLING_WINDOW = 200
 """Episodes of the rolling success, collision and timeout rates."""
 CURVE_EVERY = 20
@@ -73,7 +80,7 @@ RULE_BASES = ("full", "reduced", "reduced_adaptive")
 """The value functions a learner node can act on: the full rule base, its HOSVD reduction (Method 1), or
 rank-adaptive learning in the reduced form (§3.2)."""
 EVAL_RULE_BASES = RULE_BASES[:2]
-"""The rule bases ``fuzzy_q train`` and ``fuzzy_q eval`` offer."""
+"""The rule bases ``fuzzy_q eval`` offers (``fuzzy_q train`` offers every one of :data:`RULE_BASES`)."""
 TRIAL_LEARNERS = ("full", "reduced")
 """The fuzzy learners of an experiment trial: the trained rule base, or its HOSVD (Method 1) at the trial's ranks."""
 PEERS = ("dqn", "ppo", "td3")

@@ -11,8 +11,11 @@ from pathlib import Path
 import pytest
 
 from fuzzy_q_ros.core.checkpoint import save_learner
-from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
+from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
+from fuzzy_q_ros.core.ruspini import RuspiniPartition
+from fuzzy_q_ros.navigation.designs import design_named, full_consequents
 from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.reduced.learning import ReducedValueFunction
 
 pytestmark = pytest.mark.slow
 
@@ -76,3 +79,31 @@ def test_ranks_that_do_not_fit_are_refused(straight_checkpoint: Path) -> None:
     assert result.returncode == 2 and "ranks" in result.stderr and "Traceback" not in result.stderr
     result = fuzzy_q("--checkpoint", straight_checkpoint, "--ranks", "2,2")
     assert result.returncode == 2 and "--ranks applies only" in result.stderr
+
+
+@pytest.fixture(scope="module")
+def dense_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A reduced-learning rule base of the dense design from scratch (Q̃ = 0), recording its design's name."""
+    dense = design_named("dense")
+    scratch = ReducedValueFunction.from_scratch(dense.partitions(), RuspiniPartition(dense.action_angles), (2,) * 11)
+    learner = FuzzyQLearner(scratch, FQLConfig(step_size_schedule="constant"))
+    return save_learner(tmp_path_factory.mktemp("dense") / "dense.npz", learner, task={"design": "dense"})
+
+
+def test_a_reduced_learning_checkpoint_of_the_dense_design_is_evaluated_from_core_and_bases(
+        dense_checkpoint: Path) -> None:
+    dense = report("--checkpoint", dense_checkpoint, "--rule-base", "reduced", "--design", "dense", "--episodes", "2")
+    assert dense["design"] == "dense" and dense["episodes"] == 2 and dense["ranks"] == [2] * 11
+    assert dense["stored_full"] == full_consequents(design_named("dense")) > 10**10
+    assert dense["compression"] > 10**6
+
+
+def test_a_design_other_than_the_checkpoints_is_refused(dense_checkpoint: Path, straight_checkpoint: Path) -> None:
+    result = fuzzy_q("--checkpoint", dense_checkpoint, "--rule-base", "reduced", "--design", "default")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "was trained with the 'dense' design" in result.stderr
+    result = fuzzy_q("--checkpoint", straight_checkpoint, "--design", "dense")
+    assert result.returncode == 2 and "are not those of the 'dense' design" in result.stderr
+    assert report("--checkpoint", straight_checkpoint, "--design", "default", "--episodes", "1")["design"] is None
+    result = fuzzy_q("--checkpoint", straight_checkpoint, "--design", "sparse")
+    assert result.returncode == 2 and "invalid choice" in result.stderr

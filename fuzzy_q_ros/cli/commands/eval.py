@@ -1,5 +1,11 @@
 """`fuzzy_q eval --checkpoint PATH --episodes N --seed S [--layout L] [--obstacles K] [--rule-base full|reduced]
-[--ranks r1,…] [--policy learned|straight] --json`: greedy evaluation on fresh seeded worlds, in-process.
+[--ranks r1,…] [--policy learned|straight] [--design NAME] --json`: greedy evaluation on fresh seeded worlds,
+in-process.
+
+The state design is the one the checkpoint's partitions describe; ``--design NAME``
+(:data:`~fuzzy_q_ros.navigation.designs.DESIGNS`) only checks that it is that design (the name the checkpoint
+records, or for a checkpoint that records none, the partitions), and refuses a mismatch. A reduced-learning checkpoint
+(``rule_base: reduced_adaptive``) is evaluated with ``--rule-base reduced``, from its core and bases.
 
 Episode i runs on the world of seed ``S + i`` (default S = 10^6, far from the training seeds, see
 :mod:`fuzzy_q_ros.navigation.training`). ``--rule-base reduced`` reduces a full checkpoint by HOSVD to ``--ranks``
@@ -7,8 +13,8 @@ Episode i runs on the world of seed ``S + i`` (default S = 10^6, far from the tr
 ``DEFAULT_RANKS``) or uses a reduced checkpoint as it is. ``--policy straight`` heads straight
 for the goal (the baseline; no checkpoint needed). Prints one JSON object with ``episodes``, ``success_rate``,
 ``collision_rate``, ``timeout_rate``, ``mean_steps``, ``mean_return``, ``seeds`` ([first, last]), ``layout``,
-``obstacles``, ``policy``, ``rule_base`` and, for a reduced rule base, ``ranks`` and ``stored_parameters`` /
-``stored_full``.
+``obstacles``, ``policy``, ``design`` (the recorded name, or null), ``rule_base`` and, for a reduced rule base,
+``ranks`` and ``stored_parameters`` / ``stored_full``.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from fuzzy_q_ros.navigation.defaults import (
     OBSTACLES,
     POLICIES,
 )
+from fuzzy_q_ros.navigation.designs import DESIGN_NAMES
 
 NAME = "eval"
 HELP = "greedy evaluation of a checkpoint (or the straight-line baseline) on fresh seeded worlds"
@@ -39,6 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=EVAL_EPISODES,
                         help=f"number of episodes (default {EVAL_EPISODES})")
     parser.add_argument("--seed", type=int, default=EVAL_SEED, help=f"first episode seed (default {EVAL_SEED})")
+    parser.add_argument("--design", choices=DESIGN_NAMES,
+                        help="check that the checkpoint was trained with this named state design (its partitions "
+                             "give the design; a mismatch is refused)")
     parser.add_argument("--layout", choices=LAYOUTS, default=LAYOUTS[0], help=f"world layout (default {LAYOUTS[0]})")
     parser.add_argument("--obstacles", type=int, default=OBSTACLES,
                         help=f"obstacles of the random layout (default {OBSTACLES})")
@@ -59,13 +69,14 @@ def evaluation(args: argparse.Namespace) -> dict:
 
     report: dict = {"policy": args.policy}
     if args.policy == "straight":
-        if args.checkpoint is not None or args.rule_base != "full" or args.ranks is not None:
-            raise FuzzyQError("--policy straight takes no --checkpoint, --rule-base or --ranks")
+        if args.checkpoint is not None or args.rule_base != "full" or args.ranks is not None or args.design:
+            raise FuzzyQError("--policy straight takes no --checkpoint, --rule-base, --ranks or --design")
         return {**report, **evaluate("straight", args.episodes, args.seed, layout=args.layout,
                                      obstacles=args.obstacles).to_dict(outcomes=True)}
     if args.checkpoint is None:
         raise FuzzyQError("--checkpoint is required with --policy learned")
     learner = load_learner(args.checkpoint)
+    report["design"] = checkpoint_design(args.checkpoint, learner.value_function, args.design)
     vf = learner.value_function
     if args.rule_base == "full" and not isinstance(vf, RuleBase):
         raise FuzzyQError(f"{args.checkpoint} holds a {vf.checkpoint_kind!r} rule base; use --rule-base reduced")
@@ -82,6 +93,23 @@ def evaluation(args: argparse.Namespace) -> dict:
                       compression=stored_full / stored)
     return {**report, **evaluate(learner, args.episodes, args.seed, layout=args.layout,
                                  obstacles=args.obstacles).to_dict(outcomes=True)}
+
+
+def checkpoint_design(path: Path, value_function: object, name: str | None) -> str | None:
+    """The design name the checkpoint at ``path`` records (None: none); FuzzyQError when ``name`` is given and the
+    checkpoint was trained with another design (by its recorded name, or else by its partitions)."""
+    from fuzzy_q_ros.core.checkpoint import read_task
+    from fuzzy_q_ros.navigation.designs import design_named
+
+    recorded = read_task(path).get("design")
+    if name is None or name == recorded:
+        return recorded
+    if recorded is not None:
+        raise FuzzyQError(f"--design {name}: {path} was trained with the {recorded!r} design (a checkpoint carries its "
+                          "partitions: leave --design out)")
+    if not design_named(name).matches(value_function):
+        raise FuzzyQError(f"--design {name}: the partitions of {path} are not those of the {name!r} design")
+    return recorded
 
 
 def run(args: argparse.Namespace) -> int:

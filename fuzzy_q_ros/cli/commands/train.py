@@ -30,20 +30,24 @@ from typing import TYPE_CHECKING, Any
 from fuzzy_q_ros.cli.jsonout import print_json, stdout_to_stderr
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.defaults import (
+    ADAPTIVE_MAX_PARAMETERS,
     CHECKPOINT_EVERY_SECONDS,
     DEFAULT_STEPS,
-    EVAL_RULE_BASES,
     EVAL_SEED,
     FINAL_EVAL_EPISODES,
+    GROWTH_THRESHOLD,
     LAYOUTS,
     MAX_MINUTES,
     OBSTACLES,
+    REDUCED_STEP_SIZE,
+    RULE_BASES,
     RUN_CHECKPOINT,
     RUN_RECORDING,
     RUN_SUMMARY,
     STABILITY_WINDOW,
     learner_config,
 )
+from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, RECIPES, design_named, full_consequents
 
 if TYPE_CHECKING:
     from fuzzy_q_ros.orchestration.graph_run import RunRecord
@@ -82,6 +86,9 @@ def _number(kind: type, low: float) -> Callable[[str], float]:
 _positive = _number(int, 1)
 _non_negative = _number(int, 0)
 _minutes = _number(float, 0.0)
+DESIGN_PARAMETERS = ("sectors", "clearance_centres", "distance_centres", "memory", "memory_centres", "actions")
+"""The learner node's parameters that ``--design`` sets."""
+
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -109,8 +116,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint-seconds", type=_minutes, default=CHECKPOINT_EVERY_SECONDS,
                         help="the learner also checkpoints at the first episode end this many seconds after its last "
                              f"checkpoint (default {CHECKPOINT_EVERY_SECONDS:g}; 0 = by episodes only)")
-    parser.add_argument("--rule-base", choices=EVAL_RULE_BASES, default=EVAL_RULE_BASES[0],
-                        help="learn on the full rule base or in the HOSVD-reduced form (default full)")
+    parser.add_argument("--rule-base", choices=RULE_BASES, default=RULE_BASES[0],
+                        help="learn on the full rule base, in the HOSVD-reduced form at fixed ranks, or "
+                             "rank-adaptively in the reduced form from the first step (reduced_adaptive); the reduced "
+                             "forms take the design's recipe (fuzzy_q_ros.navigation.designs.RECIPES): its ranks and "
+                             f"constant step size ({REDUCED_STEP_SIZE:g}) (default full)")
+    parser.add_argument("--design", choices=DESIGN_NAMES,
+                        help="named state design (fuzzy_q_ros.navigation.designs; default: the robot's own); "
+                             "dense holds 1.16e10 consequents in full and learns only with reduced_adaptive")
+    parser.add_argument("--growth-threshold", type=_number(float, 0.0), default=GROWTH_THRESHOLD,
+                        help="reduced_adaptive: grow a mode's rank when its accumulated unrepresented update exceeds "
+                             f"this (Q̃ units, > 0; default {GROWTH_THRESHOLD:g})")
+    parser.add_argument("--max-parameters", type=_positive, default=ADAPTIVE_MAX_PARAMETERS,
+                        help="reduced_adaptive: stored-size budget of rank growth (default "
+                             f"{ADAPTIVE_MAX_PARAMETERS:,})")
     parser.add_argument("--live-viewer", action="store_true",
                         help="also serve a rerun web viewer on http://127.0.0.1:9090 during training")
     parser.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS",
@@ -126,6 +145,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
 
 
+def design_parameters(name: str) -> dict[str, Any]:
+    """The learner node's state-design parameters (:data:`DESIGN_PARAMETERS`, tuples as lists) of the design
+    called ``name`` (:data:`~fuzzy_q_ros.navigation.designs.DESIGNS`)."""
+    design = design_named(name)
+    values = {field: getattr(design, field) for field in DESIGN_PARAMETERS}
+    return {field: list(value) if isinstance(value, tuple) else value for field, value in values.items()}
+
+
+def check_form(args: argparse.Namespace) -> None:
+    """FuzzyQError before any node starts when the rule base cannot learn on the design: a design too large to
+    hold in full with ``full`` or ``reduced`` (the learner would refuse it at start-up), a growth threshold of 0."""
+    from fuzzy_q_ros.navigation.lifecycle import refuse_unholdable
+
+    if args.design is not None and args.rule_base != "reduced_adaptive":
+        refuse_unholdable(full_consequents(design_named(args.design)),
+                          f"--design {args.design} --rule-base {args.rule_base}: the full rule base")
+    if args.rule_base == "reduced_adaptive" and not args.growth_threshold > 0:
+        raise FuzzyQError(f"--growth-threshold must be > 0, got {args.growth_threshold:g}")
+
+
 def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> dict[str, dict[str, Any]]:
     """The ``-p`` overrides of each node for this run (everything else comes from ``config/<node>.yaml``)."""
     learner: dict[str, Any] = {
@@ -136,6 +175,13 @@ def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> d
     }
     if steps is not None and args.resume is None:
         learner["epsilon_decay_steps"] = learner_config(steps, args.seed).epsilon_decay_steps
+    if args.design is not None:
+        learner.update(design_parameters(args.design))
+    if args.rule_base != "full" and args.resume is None:
+        recipe = RECIPES[args.design or DESIGN_NAMES[0]]
+        learner.update(step_size_schedule="constant", step_size=recipe.step_size, reduction_ranks=list(recipe.ranks))
+    if args.rule_base == "reduced_adaptive":
+        learner.update(growth_threshold=float(args.growth_threshold), max_parameters=args.max_parameters)
     return {
         "sim_node": {"mode": "lockstep", "seed": args.seed, "layout": args.layout, "obstacle_count": args.obstacles},
         "learner_node": learner,
@@ -188,7 +234,7 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
         "error": record.error,
         "parameters": {
             "episodes": args.episodes, "steps": steps, "seed": args.seed, "layout": args.layout,
-            "obstacles": args.obstacles, "rule_base": args.rule_base,
+            "obstacles": args.obstacles, "rule_base": args.rule_base, "design": args.design,
             "resume": str(args.resume) if args.resume else None, "live_viewer": bool(args.live_viewer),
             "restarts": args.restarts, "checkpoint_seconds": args.checkpoint_seconds, "node_overrides": parameters,
         },
@@ -247,6 +293,7 @@ def run(args: argparse.Namespace) -> int:
         raise FuzzyQError(f"--resume: no checkpoint at {args.resume}")
     if out.exists() and not out.is_dir():
         raise FuzzyQError(f"--out {out} exists and is not a directory")
+    check_form(args)
     out.mkdir(parents=True, exist_ok=True)
     out = out.resolve()
     if args.resume is not None:

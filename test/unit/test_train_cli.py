@@ -1,0 +1,59 @@
+"""`fuzzy_q train`'s options for the state design and the rule base: the learner node's parameters they set, and the
+refusals before any node starts (exit 2, a message, no traceback)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fuzzy_q_ros.cli.commands.train import DESIGN_PARAMETERS, node_parameters
+from fuzzy_q_ros.cli.main import build_parser
+from fuzzy_q_ros.navigation.defaults import ADAPTIVE_MAX_PARAMETERS, REDUCED_STEP_SIZE
+from fuzzy_q_ros.navigation.designs import RECIPES, design_named
+from fuzzy_q_ros.navigation.lifecycle import learner_node_parameters
+
+
+def learner(*args: str) -> dict:
+    """The learner node's overrides of `fuzzy_q train ARGS --episodes 3`."""
+    parsed = build_parser().parse_args(["train", *args, "--episodes", "3"])
+    return node_parameters(parsed, Path("/tmp/run"), None)["learner_node"]
+
+
+def test_a_named_design_sets_the_learner_nodes_design_parameters() -> None:
+    dense = learner("--design", "dense", "--rule-base", "reduced_adaptive", "--growth-threshold", "0.01")
+    expected = design_named("dense")
+    assert {name: dense[name] for name in DESIGN_PARAMETERS} == {
+        "sectors": 8, "clearance_centres": list(expected.clearance_centres),
+        "distance_centres": list(expected.distance_centres), "memory": True,
+        "memory_centres": list(expected.memory_centres), "actions": 32}
+    assert set(dense) <= set(learner_node_parameters()), "only declared parameters"
+    assert dense["rule_base"] == "reduced_adaptive" and "reduce_after_steps" not in dense, "from scratch (0)"
+    assert dense["step_size_schedule"] == "constant" and dense["step_size"] == REDUCED_STEP_SIZE
+    assert dense["reduction_ranks"] == list(RECIPES["dense"].ranks), "the design's recipe"
+    assert dense["growth_threshold"] == 0.01 and dense["max_parameters"] == ADAPTIVE_MAX_PARAMETERS
+    default = learner()
+    assert not set(DESIGN_PARAMETERS) & set(default), "without --design the node keeps its own design"
+    assert "step_size_schedule" not in default and "max_parameters" not in default
+    assert learner("--rule-base", "reduced")["step_size_schedule"] == "constant"
+
+
+def fuzzy_q_train(*args: str | Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", *map(str, args)], capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("--design", "dense"), "would hold 1.16e10 consequents (93 GB as float64)"),
+    (("--design", "dense", "--rule-base", "reduced"), "would hold 1.16e10 consequents"),
+    (("--design", "sparse"), "invalid choice: 'sparse'"),
+    (("--rule-base", "reduced_adaptive", "--growth-threshold", "0"), "--growth-threshold must be > 0"),
+    (("--rule-base", "reduced_adaptive", "--max-parameters", "0"), "must be >= 1"),
+])
+def test_a_form_the_design_cannot_learn_in_is_refused_before_any_node_starts(tmp_path: Path, args: tuple,
+                                                                             message: str) -> None:
+    result = fuzzy_q_train("--out", tmp_path / "run", *args)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr and not (tmp_path / "run").exists()
