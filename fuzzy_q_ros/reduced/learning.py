@@ -174,17 +174,29 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
     def from_scratch(cls, partitions: Sequence[RuspiniPartition], action_partition: RuspiniPartition,
                      ranks: Sequence[int], *, growth_threshold: float | None = None,
                      max_ranks: Sequence[int] | None = None, max_parameters: int | None = None,
-                     track_residuals: bool = True, residual_sketch: int = 0,
-                     sketch_seed: int = 0) -> ReducedValueFunction:
+                     track_residuals: bool = True, residual_sketch: int = 0, sketch_seed: int = 0,
+                     coarse: Sequence[RuspiniPartition] | None = None) -> ReducedValueFunction:
         """Q̃ = 0 in the reduced form, never the full tensor: core zeros of shape ``ranks`` and, per mode, the first
         r_n of the orthonormal polynomials on the mode's centres (:func:`polynomial_basis`: constant, linear, …),
         the smooth functions a value function is made of first; the data then grows the ranks where they do not
-        suffice. At full ranks the bases span everything and learning is full learning, exactly."""
+        suffice. At full ranks the bases span everything and learning is full learning, exactly.
+
+        ``coarse`` (one partition per mode, state modes then actions): start from a coarser partition's function
+        class inside this fine one. Mode n's basis is the polynomial basis on the coarse centres embedded by the
+        coarse memberships at the fine centres (:func:`embedded_basis`, the interpolation of Method 2 in
+        reverse): Q̃ then varies between the fine sets exactly as the coarse rule base would, and rank growth
+        adds the fine structure where the residuals ask for it."""
         shapes = [partition.size for partition in partitions] + [action_partition.size]
         if len(ranks) != len(shapes) or not all(1 <= int(r) <= size for r, size in zip(ranks, shapes, strict=True)):
             raise FuzzyQError(f"ranks {tuple(ranks)} must give 1 <= r_n <= I_n for the mode sizes {tuple(shapes)}")
-        centres = [partition.centres for partition in partitions] + [action_partition.centres]
-        bases = [polynomial_basis(c, int(r)) for c, r in zip(centres, ranks, strict=True)]
+        fine = [*partitions, action_partition]
+        if coarse is None:
+            bases = [polynomial_basis(partition.centres, int(r)) for partition, r in zip(fine, ranks, strict=True)]
+        elif len(coarse) != len(fine):
+            raise FuzzyQError(f"coarse must give one partition per mode ({len(fine)}), got {len(coarse)}")
+        else:
+            bases = [embedded_basis(partition, within, int(r))
+                     for partition, within, r in zip(fine, coarse, ranks, strict=True)]
         return cls(np.zeros([int(r) for r in ranks]), bases, partitions, action_partition,
                    growth_threshold=growth_threshold, max_ranks=max_ranks, max_parameters=max_parameters,
                    track_residuals=track_residuals, residual_sketch=residual_sketch, sketch_seed=sketch_seed)
@@ -461,6 +473,20 @@ def choose_refinement(value_function: ReducedValueFunction) -> tuple[int, float]
     k = int(np.argmax(profile[:-1] + profile[1:]))
     centres = value_function.partitions[mode].centres
     return mode, float(0.5 * (centres[k] + centres[k + 1]))
+
+
+def embedded_basis(fine: RuspiniPartition, coarse: RuspiniPartition, rank: int) -> np.ndarray:
+    """(I_fine, rank) orthonormal: the first ``rank`` polynomials on the coarse centres (:func:`polynomial_basis`),
+    as functions on the fine sets through the coarse memberships at the fine centres, then made orthonormal (QR).
+
+    When the coarse centres are among the fine ones, a fine rule base whose consequents are the embedded coarse ones
+    is, between the fine centres, the coarse rule base exactly (both are piecewise linear with the same values at
+    the fine centres). FuzzyQError when ``rank`` exceeds the coarse sets."""
+    if not 1 <= rank <= coarse.size:
+        raise FuzzyQError(f"rank {rank} must lie in 1..{coarse.size}, the sets of the coarse partition")
+    embedded = coarse.memberships(fine.centres) @ polynomial_basis(coarse.centres, rank)
+    q, r = np.linalg.qr(embedded)
+    return q * np.where(np.diag(r) < 0, -1.0, 1.0)
 
 
 def polynomial_basis(centres: ArrayLike, rank: int) -> np.ndarray:

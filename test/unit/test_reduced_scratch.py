@@ -8,13 +8,16 @@ import math
 import tracemalloc
 
 import numpy as np
-from hypothesis import given, settings
+import pytest
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
+from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.state import StateDesign
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction, polynomial_basis
+from fuzzy_q_ros.reduced.learning import ReducedValueFunction, embedded_basis, polynomial_basis
+from fuzzy_q_ros.reduction.tensor import multi_mode_product
 
 SMALL = StateDesign(sectors=2, clearance_centres=(0.0, 0.4, 1.5), distance_centres=(0.0, 1.0, 3.0), memory=False,
                     actions=4)
@@ -71,3 +74,46 @@ def test_a_dense_design_learns_without_the_full_tensor() -> None:
     full_gib = 8 * consequents / 2**30
     assert peak < 300 * 2**20, f"peak {peak / 2**20:.0f} MiB while the full tensor would take {full_gib:.0f} GiB"
     assert value_function.stored_parameters <= 200_000
+
+
+@given(st.lists(st.floats(-3, 3), min_size=2, max_size=6, unique=True), st.lists(st.floats(-3, 3), max_size=6),
+       st.lists(st.floats(-4, 4), min_size=1, max_size=20), st.data())
+@settings(max_examples=60, deadline=None)
+def test_an_embedded_basis_spans_the_coarse_rule_bases_inside_the_fine_partition(
+        coarse_points: list[float], extra: list[float], states: list[float], data: st.DataObject) -> None:
+    coarse = RuspiniPartition(sorted(coarse_points))
+    fine_centres = np.unique(np.r_[coarse_points, extra])
+    assume(np.min(np.diff(fine_centres)) > 1e-3)
+    fine = RuspiniPartition(fine_centres)
+    rank = data.draw(st.integers(1, coarse.size))
+    basis = embedded_basis(fine, coarse, rank)
+    np.testing.assert_allclose(basis.T @ basis, np.eye(rank), atol=1e-9)
+    core = np.array(data.draw(st.lists(st.floats(-5, 5), min_size=rank, max_size=rank)))
+    x = np.array(states)
+    coarse_values = coarse.memberships(x) @ (polynomial_basis(coarse.centres, rank) @ core)
+    fine_consequents = coarse.memberships(fine.centres) @ (polynomial_basis(coarse.centres, rank) @ core)
+    np.testing.assert_allclose(fine.memberships(x) @ fine_consequents, coarse_values, atol=1e-9)
+    inside = basis @ (basis.T @ fine_consequents)
+    np.testing.assert_allclose(inside, fine_consequents, atol=1e-8, err_msg="the embedded coarse rule base lies "
+                               "in the span of the basis")
+
+
+def test_a_dense_learner_from_coarse_bases_starts_in_the_coarse_function_class() -> None:
+    fine = StateDesign(sectors=2, clearance_centres=(0.0, 0.2, 0.4, 0.8, 1.5), distance_centres=(0.0, 0.5, 1.0, 3.0),
+                       memory=False, actions=8)
+    partitions, actions = fine.partitions(), RuspiniPartition(fine.action_angles)
+    coarse = [*SMALL.partitions(), RuspiniPartition(SMALL.action_angles)]
+    full_ranks = [p.size for p in coarse]
+    value_function = ReducedValueFunction.from_scratch(partitions, actions, full_ranks, coarse=coarse)
+    learner = FuzzyQLearner(value_function, CONSTANT)
+    rng = np.random.default_rng(3)
+    states = rng.uniform([0, 0, 0], [1.5, 1.5, 3.0], (200, 3))
+    for state, following in itertools.pairwise(states):
+        learner.learn(state, int(rng.integers(8)), float(rng.normal()), following, terminated=False)
+    q = value_function.to_tensor()
+    embedding = [c.memberships(p.centres) for p, c in zip([*partitions, actions], coarse, strict=True)]
+    projector = [e @ np.linalg.pinv(e) for e in embedding]
+    np.testing.assert_allclose(multi_mode_product(q, projector), q, atol=1e-9,
+                               err_msg="what it learned is a coarse rule base, embedded")
+    with pytest.raises(FuzzyQError, match="one partition per mode"):
+        ReducedValueFunction.from_scratch(partitions, actions, full_ranks, coarse=coarse[:-1])
