@@ -1,22 +1,26 @@
-"""The navigation world of paper §3.3 on pybullet (DIRECT mode): an omnidirectional robot among obstacles.
+"""The navigation world of paper §3.3 on pybullet (DIRECT mode): an omnidirectional or differential-drive robot among
+obstacles.
 
-The robot is a vertical cylinder with idealistic dynamics: the commanded planar velocity ``(vx, vy)`` in the robot
-frame *is* its velocity (clamped to ``max_speed`` in norm) and the yaw rate is integrated into its heading. It is
-moved kinematically (``resetBasePositionAndOrientation``), no dynamics are simulated. Its observation is a set of
-direction–distance vectors: ``K`` ray casts (``rayTestBatch``) at fixed robot-frame angles ``-pi + 2 pi i / K`` from
+The robot is a vertical cylinder with idealistic dynamics (:mod:`sim_node.kinematics`): for the omni robot the
+commanded planar velocity ``(vx, vy)`` in the robot frame *is* its velocity (clamped to ``max_speed`` in norm) and the
+yaw rate is integrated into its heading; the diff_drive robot (unicycle) drives along its heading at ``vx`` and turns
+at ``wz``, both clipped to its limits, along an exact arc. It is moved kinematically
+(``resetBasePositionAndOrientation``), no dynamics are simulated. Its observation is a set of direction–distance
+vectors: ``K`` ray casts (``rayTestBatch``) at fixed robot-frame angles ``-pi + 2 pi i / K`` from
 the robot centre, and the goal point as a bearing and a distance in the robot frame.
 
 One step over ``control_period`` seconds:
 
-1. the velocity is clamped, rotated into the world frame with the heading at the start of the step and integrated
-   (explicit Euler) into the displacement ``d``;
-2. collision: the swept path ``p0 -> p0 + d`` is sampled every ``sweep_spacing`` metres at most, and at each sample
+1. the command is limited and its path over the step computed (:class:`sim_node.kinematics.StepPath`: the omni
+   robot's velocity rotated into the world frame with the heading at the start of the step and integrated by
+   explicit Euler into a segment; the unicycle's arc);
+2. collision: the swept path is sampled every ``sweep_spacing`` metres of its length at most, and at each sample
    the robot's cylinder is tested against the bodies that overlap the swept AABB (pybullet broadphase
    ``getOverlappingObjects``, then exact ``getClosestPoints``). With a 0.2 m robot and 0.1 m spacing an obstacle
    corner can reach at most 6 mm into the swept disc between two samples undetected; a whole obstacle (≥ 0.3 m
    across) can never be jumped. On collision the robot stops at the last collision-free sample;
 3. goal: reached when the (collision-free part of the) path passes within ``goal_radius`` of the goal point
-   (so a fast robot cannot step over it). A collision on the same step wins;
+   (so a fast robot cannot step over it; the exact segment or arc). A collision on the same step wins;
 4. reward (all weights from ``WorldConfig``): ``reward_goal`` on reaching the goal, ``reward_collision`` on a
    collision, otherwise the shaping term ``progress_weight * (d_before - d_after) - step_cost`` with ``d`` the
    distance to the goal (so the timeout step is shaped too). Set both weights to 0 for the paper's pure
@@ -26,8 +30,9 @@ One step over ``control_period`` seconds:
 Ranges are Bullet's convex ray casts: exact on flat faces, within about 5 mm on cylinders (spheres, see below) and
 rounded box corners (Bullet's collision margin), more for rays within 1 cm of a tangent. An :class:`Observation`
 holds the measured distance clipped to ``[0, ray_range]`` and a boolean ``hits`` mask (False: no return within
-range, the distance is then ``ray_range``); :attr:`Observation.scan_ranges` gives the REP 117 form (``+inf`` for no
-return) that ``/scan`` carries. Optional Gaussian range noise (``ray_noise_std``) applies to returns only and comes
+range, the distance is then ``ray_range``); a return nearer than ``ray_range_min`` reads ``ray_range_min``, and
+:attr:`Observation.scan_ranges` gives the REP 117 form (``+inf`` for no return, ``-inf`` for too close) that
+``/scan`` carries. Optional Gaussian range noise (``ray_noise_std``) applies to returns only and comes
 from the episode's seeded generator.
 
 Determinism: ``reset(seed)`` draws the layout, start, goal and every noise sample from
@@ -44,6 +49,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
+from sim_node.kinematics import Pose, StepPath, limited
 from sim_node.layouts import Layout, episode_layout
 from sim_node.world_config import COMMAND_LIMIT, TWO_PI, WorldConfig
 
@@ -67,6 +73,8 @@ class Observation(NamedTuple):
     goal_bearing : direction of the goal point in the robot frame (rad, in [-pi, pi)).
     goal_distance : distance from the robot centre to the goal point (m).
     pose : (3,) float64, robot ``(x, y, yaw)`` in the world frame (m, m, rad).
+    range_min : the lidar's smallest range (m, ``WorldConfig.ray_range_min``); a nearer return reads ``range_min``
+        in ``ranges``.
     """
 
     ranges: np.ndarray
@@ -75,10 +83,14 @@ class Observation(NamedTuple):
     goal_bearing: float
     goal_distance: float
     pose: np.ndarray
+    range_min: float = 0.0
 
     @property
     def scan_ranges(self) -> np.ndarray:
-        """(K,) ranges in the REP 117 form of ``/scan``: ``+inf`` where there is no return."""
+        """(K,) ranges in the REP 117 form of ``/scan``: ``+inf`` where there is no return, ``-inf`` where the return
+        is at ``range_min`` > 0 (too close to measure)."""
+        if self.range_min > 0.0:
+            return np.where(self.hits, np.where(self.ranges <= self.range_min, -np.inf, self.ranges), np.inf)
         return np.where(self.hits, self.ranges, np.inf)
 
 
@@ -194,26 +206,19 @@ class World:
             raise FuzzyQError("the episode is over (or never started): call reset() before step()")
         vx, vy, wz = checked_velocity(velocity)
         cfg = self.config
-        clamped = False
-        speed = math.hypot(vx, vy)
-        if speed > cfg.max_speed:
-            vx, vy, clamped = vx * cfg.max_speed / speed, vy * cfg.max_speed / speed, True
-        if abs(wz) > cfg.max_yaw_rate:
-            wz, clamped = math.copysign(cfg.max_yaw_rate, wz), True
-        dt = cfg.control_period
-        c, s = math.cos(self._yaw), math.sin(self._yaw)
-        dx, dy = (c * vx - s * vy) * dt, (s * vx + c * vy) * dt
+        twist = limited(cfg.robot, vx, vy, wz, max_speed=cfg.max_speed, max_yaw_rate=cfg.max_yaw_rate)
         x0, y0 = self._x, self._y
+        path = StepPath(Pose(x0, y0, self._yaw), twist, cfg.control_period, cfg.robot == "diff_drive")
         before = math.hypot(self._gx - x0, self._gy - y0)
-        fraction = self._free_fraction(x0, y0, dx, dy)
+        fraction = self._free_fraction(path)
         collided = fraction < 1.0
-        self._x, self._y = x0 + fraction * dx, y0 + fraction * dy
-        self._yaw = wrap_angle(self._yaw + wz * dt * fraction)
+        self._x, self._y, yaw = path.at(fraction)
+        self._yaw = wrap_angle(yaw)
         self._move_robot()
         self.step_index += 1
         if collided:
             outcome, reward = "collision", cfg.reward_collision
-        elif _segment_distance((x0, y0), dx, dy, (self._gx, self._gy)) <= cfg.goal_radius:
+        elif path.distance_to(self._gx, self._gy) <= cfg.goal_radius:
             outcome, reward = "goal", cfg.reward_goal
         else:
             after = math.hypot(self._gx - self._x, self._gy - self._y)
@@ -229,7 +234,7 @@ class World:
             "goal": (self._gx, self._gy),
             "step": self.step_index,
             "episode": self.episode,
-            "clamped": clamped,
+            "clamped": twist.clamped,
         }
         return self._observe(), float(reward), terminated, truncated, info
 
@@ -253,6 +258,8 @@ class World:
         if cfg.ray_noise_std > 0.0:
             ranges += self._rng.normal(0.0, cfg.ray_noise_std, cfg.num_rays) * hits
             np.clip(ranges, 0.0, cfg.ray_range, out=ranges)
+        if cfg.ray_range_min > 0.0:
+            np.maximum(ranges, cfg.ray_range_min, out=ranges)
         gx, gy = self._gx - x, self._gy - y
         return Observation(
             ranges,
@@ -261,30 +268,32 @@ class World:
             wrap_angle(math.atan2(gy, gx) - self._yaw),
             math.hypot(gx, gy),
             np.array((x, y, self._yaw)),
+            cfg.ray_range_min,
         )
 
-    def _free_fraction(self, x0: float, y0: float, dx: float, dy: float) -> float:
-        """Fraction of the displacement the robot travels before its first collision along the path (1.0: none)."""
-        r = self.config.robot_radius + 0.01
+    def _free_fraction(self, path: StepPath) -> float:
+        """Fraction of the step's path the robot travels before its first collision along it (1.0: none)."""
+        samples = max(1, math.ceil(path.length / self.config.sweep_spacing))
+        points = [path.at(i / samples) for i in range(samples + 1)]
+        r = self.config.robot_radius + 0.01 + (0.5 * self.config.sweep_spacing if path.unicycle else 0.0)
         pb, client = self._pb, self._client
-        low = (min(x0, x0 + dx) - r, min(y0, y0 + dy) - r, RAY_HEIGHT - ROBOT_HEIGHT / 2.0)
-        high = (max(x0, x0 + dx) + r, max(y0, y0 + dy) + r, RAY_HEIGHT + ROBOT_HEIGHT / 2.0)
+        xs, ys = [p.x for p in points], [p.y for p in points]
+        low = (min(xs) - r, min(ys) - r, RAY_HEIGHT - ROBOT_HEIGHT / 2.0)
+        high = (max(xs) + r, max(ys) + r, RAY_HEIGHT + ROBOT_HEIGHT / 2.0)
         overlapping = pb.getOverlappingObjects(low, high, physicsClientId=client)
         if not overlapping:
             return 1.0
         bodies = [body for body, _ in overlapping if body != self._robot]
         if not bodies:
             return 1.0
-        samples = max(1, math.ceil(math.hypot(dx, dy) / self.config.sweep_spacing))
-        for i in range(1, samples + 1):
-            t = i / samples
-            where = (x0 + t * dx, y0 + t * dy, RAY_HEIGHT)
+        for i, point in enumerate(points[1:], start=1):
+            where = (point.x, point.y, RAY_HEIGHT)
             for body in bodies:
-                points = pb.getClosestPoints(
+                contacts = pb.getClosestPoints(
                     -1, body, 0.0, collisionShapeA=self._robot_shape, collisionShapePositionA=where,
                     physicsClientId=client,
                 )
-                if any(point[8] <= 0.0 for point in points):
+                if any(contact[8] <= 0.0 for contact in contacts):
                     return (i - 1) / samples
         return 1.0
 
@@ -390,10 +399,3 @@ def checked_velocity(velocity: object) -> tuple[float, float, float]:
                                    f"velocity components must be within +-{COMMAND_LIMIT}, got {values}")
     return values[0], values[1], values[2] if len(values) == 3 else 0.0
 
-
-def _segment_distance(start: tuple[float, float], dx: float, dy: float, point: tuple[float, float]) -> float:
-    """Distance from ``point`` to the segment from ``start`` to ``start + (dx, dy)``."""
-    (x0, y0), (px, py) = start, point
-    length2 = dx * dx + dy * dy
-    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((px - x0) * dx + (py - y0) * dy) / length2))
-    return math.hypot(px - x0 - t * dx, py - y0 - t * dy)

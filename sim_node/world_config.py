@@ -16,6 +16,10 @@ from sim_node.layouts import LAYOUT_NAMES
 
 TWO_PI = 2.0 * math.pi
 
+ROBOTS = ("omni", "diff_drive")
+"""The robots of the world: the paper's omnidirectional robot (its velocity is any planar vector) or a
+differential-drive robot (unicycle: it moves only along its heading, at speed ``v``, turning at yaw rate ``ω``)."""
+
 COMMAND_LIMIT = 1000.0
 """Largest magnitude of a commanded velocity component the world takes (m/s for ``vx``, ``vy``; rad/s for ``wz``).
 Within it a command is clamped to ``max_speed`` and ``max_yaw_rate``; beyond it (an absurd value such as 1e308,
@@ -27,7 +31,8 @@ REWARD_LIMIT]``; the learner refuses others). A configuration whose rewards can 
 
 _POSITIVE_FIELDS = ("arena_size", "robot_radius", "control_period", "max_speed", "goal_radius", "ray_range",
                     "obstacle_size_min", "sweep_spacing", "step_limit", "num_rays")
-_NON_NEGATIVE_FIELDS = ("obstacle_count", "clearance", "min_start_goal_distance", "max_yaw_rate", "ray_noise_std")
+_NON_NEGATIVE_FIELDS = ("obstacle_count", "clearance", "min_start_goal_distance", "max_yaw_rate", "ray_noise_std",
+                        "ray_range_min")
 _BOUNDS: dict[str, dict[str, float | bool]] = {
     **{name: {"low": 0, "low_open": True} for name in _POSITIVE_FIELDS},
     **{name: {"low": 0} for name in _NON_NEGATIVE_FIELDS},
@@ -55,6 +60,9 @@ class WorldConfig:
     clearance : least free distance between the robot's disc at the start or at the goal and any obstacle or wall (m).
     min_start_goal_distance : least distance between the start and the goal (m).
     random_start_yaw : draw the start heading uniformly in [-pi, pi) (else 0).
+    robot : ``omni`` (the paper's robot: the commanded ``(vx, vy)`` is its velocity) or ``diff_drive`` (unicycle:
+        it moves along its heading at ``vx`` clamped to ``±max_speed`` and turns at ``wz``; a ``vy`` is ignored and
+        counted as clamped). :data:`ROBOT_PRESETS` holds the settings of each robot and its scaled layout.
     robot_radius : radius of the robot's cylinder (m).
     control_period : duration of one step (s).
     max_speed : largest planar speed (m/s); faster commands are scaled down to it, keeping their direction.
@@ -63,6 +71,8 @@ class WorldConfig:
     step_limit : steps after which the episode is truncated (outcome ``timeout``).
     num_rays : number ``K`` of direction–distance rays.
     ray_range : largest distance a ray measures (m).
+    ray_range_min : smallest distance a ray measures (m, < ``ray_range``); a nearer return reads ``ray_range_min``
+        in the observation and ``-inf`` on ``/scan`` (REP 117: too close to measure).
     ray_noise_std : standard deviation of the Gaussian noise added to the ray returns (m); 0 for none.
     reward_goal : reward of the step that reaches the goal.
     reward_collision : reward of the step that collides.
@@ -82,6 +92,7 @@ class WorldConfig:
     clearance: float = 0.3
     min_start_goal_distance: float = 3.0
     random_start_yaw: bool = True
+    robot: str = "omni"
     robot_radius: float = 0.2
     control_period: float = 0.1
     max_speed: float = 2.5
@@ -90,6 +101,7 @@ class WorldConfig:
     step_limit: int = 200
     num_rays: int = 16
     ray_range: float = 4.0
+    ray_range_min: float = 0.0
     ray_noise_std: float = 0.0
     reward_goal: float = 1.0
     reward_collision: float = -1.0
@@ -106,6 +118,8 @@ class WorldConfig:
                     raise FuzzyQError(f"{field.name} must be a bool, got {value!r}")
             elif field.name == "layout":
                 check_choice(field.name, value, LAYOUT_NAMES)
+            elif field.name == "robot":
+                check_choice(field.name, value, ROBOTS)
             else:
                 check_number(field.name, value, integer=field.type == "int", **_BOUNDS.get(field.name, {}))
         if self.obstacle_size_max < self.obstacle_size_min:
@@ -117,6 +131,8 @@ class WorldConfig:
                 f"min_gap ({self.min_gap}) must exceed the robot's diameter ({2.0 * self.robot_radius}) "
                 "so that obstacles never wall off the start or the goal"
             )
+        if self.ray_range_min >= self.ray_range:
+            raise FuzzyQError(f"ray_range_min ({self.ray_range_min}) must be < ray_range ({self.ray_range})")
         if self.sweep_spacing > self.robot_radius:
             raise FuzzyQError(f"sweep_spacing ({self.sweep_spacing}) must be <= robot_radius ({self.robot_radius})")
         shaping = abs(self.progress_weight) * self.max_speed * self.control_period + abs(self.step_cost)
@@ -142,3 +158,29 @@ class WorldConfig:
     def arena_diagonal(self) -> float:
         """Length of the arena's diagonal (m): the largest goal distance."""
         return self.arena_size * math.sqrt(2.0)
+
+
+ROBOT_PRESETS: dict[str, dict[str, object]] = {
+    "omni": {},
+    "diff_drive": {
+        "robot": "diff_drive", "robot_radius": 0.105, "max_speed": 0.22, "max_yaw_rate": 2.84, "num_rays": 360,
+        "ray_range": 3.5, "ray_range_min": 0.12,
+        "arena_size": 4.2, "obstacle_size_min": 0.16, "obstacle_size_max": 0.37, "min_gap": 0.26, "clearance": 0.16,
+        "min_start_goal_distance": 1.6, "goal_radius": 0.16, "sweep_spacing": 0.05,
+        "control_period": 0.5, "step_limit": 240,
+    },
+}
+"""The :class:`WorldConfig` fields of each robot that differ from the defaults (the defaults are the omni robot's).
+
+``diff_drive`` is TurtleBot3-Burger-like (radius 0.105 m, 0.22 m/s, 2.84 rad/s, a 360-beam 0.12-3.5 m lidar) in the
+default layout scaled to it: every length of the layout (arena, obstacle sizes, gaps, clearance, start-goal
+distance, goal radius) times its radius ratio 0.105 / 0.2 = 0.525, rounded, so that the arena is the same 40 robot
+radii across with the same obstacles in robot radii; a control period of 0.5 s, so that a step at full speed covers
+0.11 m = 1.05 radii (the omni robot: 0.25 m = 1.25 radii), and a step limit of 240 steps, so that an episode allows
+the same path length in radii as the omni robot's 200 steps (docs/decisions/0018-diff-drive-design.md)."""
+
+
+def robot_world(robot: str = "omni", **overrides: object) -> WorldConfig:
+    """The :class:`WorldConfig` of ``robot`` (its :data:`ROBOT_PRESETS` entry) with ``overrides`` on top."""
+    check_choice("robot", robot, ROBOTS)
+    return WorldConfig(**{**ROBOT_PRESETS[robot], **overrides})
