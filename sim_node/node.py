@@ -40,8 +40,10 @@ take the goal, which reaches it and the sim at about the same time), and from th
 the world with the latest command, so a driver that answers each scan within a tick drives exactly the lockstep
 episode. After a terminal step the robot stands still (scans and odometry go on) until the next reset. A tick at
 which no command came since the last scan is counted ``late_commands``; the time from a scan to the first command
-after it is on ``/diagnostics`` (``command_latency_us_p50`` / ``_p99``). ``/goal`` is not published: a robot does
-not sense its goal.
+after it is on ``/diagnostics`` (``command_latency_us_p50`` / ``_p99``). A timer callback sooner than
+:data:`MIN_ANSWER_FRACTION` of a tick after the last scan (a late tick followed by an early one) is skipped
+(``ticks_deferred``): a loaded machine slows sim time rather than rush the driver. ``/goal`` is not published: a
+robot does not sense its goal.
 
 If the command of the current observation has not come for :data:`REPUBLISH_AFTER_S`, the observation's
 ``/scan``, ``/goal`` and ``/fuzzy_q/step`` are published again (up to :data:`REPUBLISH_LIMIT` times, counted
@@ -104,11 +106,17 @@ REPUBLISH_LIMIT = 3
 COUNTERS = ("commands", "accepted", "rejected_stale", "rejected_duplicate", "rejected_future", "rejected_malformed",
             "rejected_non_finite", "rejected_out_of_range", "clamped", "steps", "episodes", "goal", "collision",
             "timeout", "republished")
-STANDARD_COUNTERS = ("resets", "rejected_reset", "goal_poses", "rejected_goal_pose", "late_commands")
+STANDARD_COUNTERS = ("ticks", "ticks_deferred", "resets", "rejected_reset", "goal_poses", "rejected_goal_pose",
+                     "late_commands")
 """The counters of ``topics: standard`` besides :data:`COUNTERS`."""
 PHASES = ("waiting", "ready", "running", "ended")
 """``topics: standard``: reset, waiting for a goal; goal received, the second tick after it publishes the first
 scan; stepping on every tick; terminal step done, standing still until the next reset."""
+MIN_ANSWER_FRACTION = 0.5
+"""``topics: standard``: the least share of a tick's wall time a driver has between a scan and the tick that applies
+its answer. Under load a timer callback can come late and the next one early; one that comes sooner than this after
+the last scan is skipped (counted ``ticks_deferred``), so sim time runs slower than ``real_time_factor`` rather than
+the driver be given less time."""
 FIRST_SCAN_AFTER_GOAL_TICKS = 2
 """``topics: standard``: the tick after a goal that publishes the episode's first scan: the second, so that a driver
 has taken the goal before the scan it decides on (the goal reaches the sim and the driver at about the same time)."""
@@ -202,11 +210,14 @@ class SimNode(Node):
         """The observation the robot stands at (republished while it does not move)."""
         self._twist: BodyTwist = ZERO_TWIST
         self._first_scan_tick = 0
+        self._wall_period = self.config.control_period / self.real_time_factor
+        self._not_before = 0.0
+        """time.monotonic() before which a tick is deferred (:data:`MIN_ANSWER_FRACTION`)."""
         self._scan_sent_at: float | None = None
         """perf_counter of the last scan published for a decision, until a command comes after it."""
         self.latencies: deque[float] = deque(maxlen=LATENCY_WINDOW)
         self._begin_standard_episode()
-        self.create_timer(self.config.control_period / self.real_time_factor, self.on_standard_tick)
+        self.create_timer(self._wall_period, self.on_standard_tick)
 
     def on_command(self, msg: TwistStamped | bytes) -> None:
         """A ``/cmd_vel`` command (serialized as the subscription takes it, or a message): in lockstep mode the next
@@ -290,7 +301,11 @@ class SimNode(Node):
     def on_standard_tick(self) -> None:
         """``topics: standard``: one tick of sim time (module docstring): a requested reset, the first scan of an
         episode, a world step with the held command, or a robot standing still."""
+        if time.monotonic() < self._not_before:
+            self.counters["ticks_deferred"] += 1
+            return
         self.step_counter += 1
+        self.counters["ticks"] += 1
         if self._pending_seed is not None:
             seed, self._pending_seed = self._pending_seed, None
             self._held = self.world.reset(seed)
@@ -351,6 +366,7 @@ class SimNode(Node):
         data = self._serialize_scan(obs, stamp_ns)
         self._scan_pub.publish(data)
         self._scan_sent_at = time.perf_counter()
+        self._not_before = time.monotonic() + MIN_ANSWER_FRACTION * self._wall_period
         return data
 
     def _serialize_scan(self, obs: Observation, stamp_ns: int) -> bytes:

@@ -18,14 +18,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="a smaller version that finishes in under a minute")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     parser.add_argument("--out", type=Path, help="directory for NAME.json and the PNG plots")
+    parser.add_argument("--checkpoint", type=Path,
+                        help="the checkpoint a benchmark that drives one uses (deploy) instead of training one")
 
 
-def run_one(module, quick: bool) -> dict:
+def run_one(module, quick: bool, checkpoint: Path | None = None) -> dict:
     """Run one benchmark module and shape its result as the benchmark contract: ``name``, ``metrics``,
-    ``targets``, ``machine`` (docs/cli.md)."""
+    ``targets``, ``machine`` (docs/cli.md); ``checkpoint`` goes to a module that takes one (``TAKES_CHECKPOINT``)."""
     from fuzzy_q_ros.benchmarks import machine
 
-    result = module.run(quick)
+    result = module.run(quick, checkpoint=checkpoint) if getattr(module, "TAKES_CHECKPOINT", False) else \
+        module.run(quick)
     return {
         "name": module.NAME,
         "metrics": result["metrics"],
@@ -65,10 +68,16 @@ def run(args: argparse.Namespace) -> int:
         selected = [modules[args.name]]
     else:
         raise FuzzyQError(f"unknown benchmark {args.name!r}; known: {', '.join(modules) or 'none yet'}, all")
+    if args.checkpoint is not None:
+        if not any(getattr(module, "TAKES_CHECKPOINT", False) for module in selected):
+            raise FuzzyQError(f"--checkpoint: benchmark {args.name} drives no checkpoint")
+        if not args.checkpoint.is_file():
+            raise FuzzyQError(f"--checkpoint: no checkpoint at {args.checkpoint}")
+        args.checkpoint = args.checkpoint.resolve()
     results = []
     with stdout_to_stderr():
         for module in selected:
-            result = run_one(module, args.quick)
+            result = run_one(module, args.quick, args.checkpoint)
             results.append(result)
             if args.out is not None:
                 write(result, module, args.out)
