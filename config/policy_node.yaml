@@ -4,7 +4,7 @@ policy_node:
   ros__parameters:
     policy: "learned"             # learned (greedy on checkpoint) | straight (head for the goal: checks the plumbing)
     checkpoint: ""                # the trained checkpoint (full or reduced); required by the learned policy
-    drive: "omni"                 # omni: (vx, vy) in base_link, as trained | diff_drive: (v, w), an untrained mapping
+    drive: "omni"                 # the robot the checkpoint was trained for: omni: (vx, vy) in base_link | diff_drive: (v, w), turn-then-drive
     stamped: false                # /cmd_vel as TwistStamped (diff_drive_controller on Jazzy) instead of Twist
     trigger: "timer"              # timer: decide every control_period | scan: decide on every received scan
     control_period: 0.1           # s on the node clock (sim time under use_sim_time)
@@ -12,7 +12,6 @@ policy_node:
     goal_tolerance: 0.3           # m: the goal is reached within this distance
     max_linear_speed: 2.5         # m/s: speed of every action, and the clamp (TurtleBot3 Burger: 0.22)
     max_angular_speed: 3.141592653589793  # rad/s: yaw-rate clamp (TurtleBot3 Burger: 2.84)
-    heading_gain: 2.0             # 1/s, diff_drive: yaw rate per radian of heading error
     unseen_clearance: 0.0         # m: clearance of a sector no measured beam covers (0: treated as blocked)
     scan_yaw: 0.0                 # rad: yaw of the scan frame in base_link
     odom_frame: "odom"            # header.frame_id that /odom and /goal_pose must carry

@@ -17,6 +17,7 @@ sim_node:
     clearance: 0.3                 # m, free space around the robot at start and goal
     min_start_goal_distance: 3.0   # m
     random_start_yaw: true         # start heading uniform in [-pi, pi) (else 0)
+    robot: omni                    # omni: (vx, vy) is the velocity | diff_drive: unicycle (vx along the heading, wz); fuzzy_q train --robot sets its preset
     robot_radius: 0.2              # m
     control_period: 0.1            # s per step; stamps are step_counter * control_period
     max_speed: 2.5                 # m/s, faster commands are scaled down (counted as clamped)
@@ -25,6 +26,7 @@ sim_node:
     step_limit: 200                # steps, then the episode is truncated (timeout)
     num_rays: 16                   # K direction-distance rays at -pi + 2 pi i / K (robot frame)
     ray_range: 4.0                 # m, /scan range_max
+    ray_range_min: 0.0             # m, /scan range_min; a nearer return is -inf on /scan (REP 117)
     ray_noise_std: 0.0             # m, Gaussian noise on returns (seeded)
     reward_goal: 1.0
     reward_collision: -1.0

@@ -56,6 +56,8 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "clearance": "least free distance around the robot's disc at the start and at the goal (m)",
         "min_start_goal_distance": "least distance between start and goal (m)",
         "random_start_yaw": "start heading uniform in [-π, π) (else 0)",
+        "robot": ("omni (the commanded (vx, vy) is the velocity) or diff_drive (unicycle: vx along the heading, "
+                  "clipped to ±max_speed, and wz; vy ignored, counted clamped)"),
         "robot_radius": "radius of the robot's cylinder (m)",
         "control_period": "duration of one step (s); stamps are step_counter × control_period",
         "max_speed": ("largest planar speed (m/s); faster commands are scaled down keeping their direction (counted "
@@ -65,6 +67,8 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "step_limit": "steps after which the episode is truncated (outcome timeout)",
         "num_rays": "number K of rays, at robot-frame angles -π + 2π·i/K",
         "ray_range": "largest distance a ray measures (m); /scan range_max",
+        "ray_range_min": ("smallest distance a ray measures (m), < ray_range; /scan range_min, a nearer return is "
+                          "-inf (REP 117)"),
         "ray_noise_std": ("standard deviation of Gaussian noise on returns (m), from the episode's seeded generator; 0 "
                           "for none"),
         "reward_goal": "reward of the step that reaches the goal",
@@ -120,6 +124,10 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "actions": "number U of goal-relative headings -π + 2π·u/U (≥ 2)",
         "robot_radius": "subtracted from the ranges to give clearances (m)",
         "max_speed": "speed of every action (m/s)",
+        "robot": ("the robot the actions command: omni (translate along the heading) or diff_drive (turn-then-drive; "
+                  "the memory dimension is its own heading relative to the goal)"),
+        "max_yaw_rate": "diff_drive: the largest yaw rate of a command (rad/s)",
+        "control_period": "diff_drive: the duration of one command (s), over which it turns onto its heading",
         "discount": "γ of eq. 7, in [0, 1]",
         "step_size": "α of eq. 7 (its initial value under the visits schedule), in (0, 1]",
         "step_size_schedule": ("constant: α everywhere; visits: α / (1 + n)^exponent per rule-action, n its summed "
@@ -170,6 +178,7 @@ RANGES: dict[str, dict[str, Range]] = {
         "clearance": Range(0.0, 1e3), "min_start_goal_distance": Range(0.0, 1e3), "robot_radius": _LENGTH,
         "control_period": Range(1e-4, 60.0), "max_speed": Range(1e-3, 1e3), "max_yaw_rate": Range(0.0, 1e3),
         "goal_radius": _LENGTH, "step_limit": Range(1, 10**7), "num_rays": Range(1, 4096), "ray_range": _LENGTH,
+        "ray_range_min": Range(0.0, 1e3),
         "ray_noise_std": Range(0.0, 1e3), "reward_goal": Range(-1e3, 1e3), "reward_collision": Range(-1e3, 1e3),
         "progress_weight": Range(-1e3, 1e3), "step_cost": Range(-1e3, 1e3), "sweep_spacing": Range(1e-3, 1e3),
         "seed": Range(0, INT64_MAX),
@@ -182,6 +191,7 @@ RANGES: dict[str, dict[str, Range]] = {
         "reduce_after_steps": Range(0, COUNT_MAX), "growth_threshold": Range(0.0, 1e12),
         "max_parameters": Range(0, COUNT_MAX), "refine_every_episodes": Range(0, COUNT_MAX), "sectors": Range(1, 64),
         "actions": Range(1, 4096), "robot_radius": _LENGTH, "max_speed": Range(1e-3, 1e3), "discount": _RATIO,
+        "max_yaw_rate": Range(1e-3, 1e3), "control_period": Range(1e-4, 60.0),
         "step_size": _RATIO, "step_size_exponent": Range(0.0, 10.0), "epsilon_start": _RATIO, "epsilon_end": _RATIO,
         "epsilon_decay_steps": Range(0, COUNT_MAX), "temperature": Range(0.0, 1e12), "trace_decay": _RATIO,
         "trace_cutoff": _RATIO, "seed": Range(0, INT64_MAX),

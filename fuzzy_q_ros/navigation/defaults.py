@@ -7,11 +7,14 @@ The nodes declare their parameters from these values (:mod:`fuzzy_q_ros.navigati
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig
+from fuzzy_q_ros.navigation.state import StateDesign
 from sim_node.layouts import LAYOUT_NAMES
 from sim_node.world import WorldConfig
+from sim_node.world_config import ROBOTS, robot_world
 
 DEFAULT_STEPS = 300_000
 """The default step budget of a training run (``fuzzy_q train``, :class:`~.training.TrainConfig`) and the run
@@ -70,6 +73,15 @@ RUN_RECORDING = "fuzzy_q.rrd"
 RUN_SUMMARY = "summary.json"
 """The summary of a training run, in its output directory."""
 
+ROBOT_DESIGNS: dict[str, dict[str, Any]] = {
+    "omni": {},
+    "diff_drive": {"clearance_centres": (0.0, 0.2, 0.8), "distance_centres": (0.0, 0.16, 0.5, 1.6),
+                   "memory_centres": tuple(k * math.pi / 4.0 for k in range(-4, 5))},
+}
+"""The :class:`StateDesign` fields of each robot's design that differ from the defaults (the omni robot's): the
+diff_drive robot's clearance and distance centres are the omni ones scaled with its layout
+(:data:`~sim_node.world_config.ROBOT_PRESETS`), and its memory dimension (its own heading relative to the goal) has
+9 sets 45° apart (docs/decisions/0018-diff-drive-design.md)."""
 LAYOUTS = LAYOUT_NAMES
 """World layouts (:mod:`sim_node.layouts`)."""
 OBSTACLES = WorldConfig.obstacle_count
@@ -89,6 +101,24 @@ OBSERVATIONS = ("features", "raw")
 """What a peer observes: the fuzzy learner's state, or the env's rays and goal."""
 POLICIES = ("learned", "straight")
 """Evaluated policies: the learner's greedy one, or heading straight for the goal (the baseline)."""
+ROBOT_NAMES = ROBOTS
+"""The robots (:data:`sim_node.world_config.ROBOTS`); ``fuzzy_q train --robot`` defaults to the first."""
+
+
+def robot_design(world: WorldConfig, **overrides: Any) -> StateDesign:
+    """The state design of ``world``'s robot: its :data:`ROBOT_DESIGNS` entry with the world's robot radius, speed,
+    yaw rate and control period; ``overrides`` replace fields."""
+    values = {"robot": world.robot, "robot_radius": world.robot_radius, "max_speed": world.max_speed,
+              "max_yaw_rate": world.max_yaw_rate, "control_period": world.control_period,
+              **ROBOT_DESIGNS[world.robot], **overrides}
+    return StateDesign(**values)
+
+
+def robot_settings(robot: str) -> tuple[WorldConfig, StateDesign]:
+    """The world (:func:`~sim_node.world_config.robot_world`) and the state design (:func:`robot_design`) of
+    ``robot``."""
+    world = robot_world(robot)
+    return world, robot_design(world)
 
 
 def learner_config(steps: int = DEFAULT_STEPS, seed: int = 0, **overrides: Any) -> FQLConfig:

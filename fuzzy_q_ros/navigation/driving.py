@@ -17,11 +17,13 @@ greedily on a checkpoint and maps the chosen heading to the robot's command, wit
 * **Goal.** Bearing and distance of the goal position in the robot frame, from the odometry pose
   ``(x, y, yaw)`` and the goal ``(x, y)`` in the same frame.
 * **Memory.** The previous commanded heading, as in the learner; a new goal starts a new episode (memory 0).
-* **Commands.** ``omni`` (the paper's robot): ``max_linear_speed · (cos θ, sin θ)`` in ``base_link``, θ the chosen
-  heading in the robot frame. ``diff_drive`` (a mapping for robots that cannot move sideways, untrained):
-  ``ω = heading_gain · θ`` and ``v = max_linear_speed · max(cos θ, 0)``, so the robot turns towards the heading and
-  drives forward only as far as it faces it. Both are clamped to ``max_linear_speed`` (keeping the direction) and
-  ``max_angular_speed``.
+* **Commands.** The mapping the checkpoint was trained with (``drive``, the robot the checkpoint names, see
+  :func:`~fuzzy_q_ros.navigation.state.StateBuilder.command`): ``omni`` (the paper's robot):
+  ``max_linear_speed · (cos θ, sin θ)`` in ``base_link``, θ the chosen heading in the robot frame. ``diff_drive``
+  (a robot that cannot move sideways): :func:`~fuzzy_q_ros.navigation.state.turn_then_drive`,
+  ``ω = clip(θ / control_period, ±max_angular_speed)`` and ``v = max_linear_speed · max(cos θ, 0)``; its memory
+  dimension is its own heading relative to the goal. Both are clamped to ``max_linear_speed`` (keeping the
+  direction) and ``max_angular_speed``.
 * **Safety** (:meth:`DrivingPolicy.status`): the command is zero when no goal is set (``idle``), when the goal is
   within ``goal_tolerance`` (``reached``, until a new goal arrives) and when the last scan or odometry is older than
   ``input_timeout`` or has never come (``stale_input``); otherwise the policy drives (``active``).
@@ -39,12 +41,16 @@ import numpy as np
 from fuzzy_q_ros.core.checkpoint import load_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.defaults import POLICIES
+from fuzzy_q_ros.navigation.defaults import POLICIES, ROBOT_NAMES
+from fuzzy_q_ros.navigation.evaluation import require_robot
 from fuzzy_q_ros.navigation.state import TWO_PI, StateBuilder, StateDesign, wrap
 from sim_node.world import WorldConfig
 
-DRIVES = ("omni", "diff_drive")
+DRIVES = ROBOT_NAMES
 """Command mappings: the omnidirectional robot of the paper (vx, vy), or a differential-drive robot (v, ω)."""
+FROM_SETTINGS = {"max_speed": "max_linear_speed", "robot": "drive", "max_yaw_rate": "max_angular_speed",
+                 "control_period": "control_period"}
+"""The :class:`StateDesign` fields the policy node takes from its :class:`DriveSettings` (design field -> setting)."""
 TRIGGERS = ("timer", "scan")
 """When the policy decides: every ``control_period`` on the node clock, or on every received scan."""
 GOAL_STATUSES = ("idle", "active", "reached", "stale_input")
@@ -62,7 +68,8 @@ class DriveSettings:
     checkpoint: str = ""
     """The trained checkpoint (full or reduced); required by the learned policy."""
     drive: str = "omni"
-    """``omni`` ((vx, vy) in base_link, as trained) or ``diff_drive`` ((v, ω), an untrained mapping)."""
+    """The robot the checkpoint was trained for (it must name it): ``omni`` ((vx, vy) in base_link) or
+    ``diff_drive`` ((v, ω), turn-then-drive)."""
     stamped: bool = False
     """Publish ``/cmd_vel`` as ``geometry_msgs/TwistStamped`` (diff_drive_controller on Jazzy) instead of Twist."""
     trigger: str = "timer"
@@ -78,8 +85,6 @@ class DriveSettings:
     """The robot's largest linear speed (m/s), > 0: the speed of every action, and the clamp."""
     max_angular_speed: float = WorldConfig.max_yaw_rate
     """The robot's largest yaw rate (rad/s), > 0."""
-    heading_gain: float = 2.0
-    """``diff_drive``: yaw rate per radian of heading error (1/s), > 0."""
     unseen_clearance: float = 0.0
     """Clearance (m) of a sector that no measured beam covers, >= 0."""
     scan_yaw: float = 0.0
@@ -97,7 +102,7 @@ class DriveSettings:
                 raise FuzzyQError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
         if self.policy == "learned" and not self.checkpoint:
             raise FuzzyQError("checkpoint must name a trained checkpoint (or set policy: straight)")
-        for name in ("control_period", "input_timeout", "max_linear_speed", "max_angular_speed", "heading_gain"):
+        for name in ("control_period", "input_timeout", "max_linear_speed", "max_angular_speed"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise FuzzyQError(f"{name} must be a finite number > 0, got {value!r}")
@@ -115,19 +120,22 @@ class DriveSettings:
 
 def policy_node_parameters() -> dict[str, Any]:
     """Every parameter of the policy node with its default, as declared (tuples as lists): the
-    :class:`DriveSettings`, then the :class:`StateDesign` fields but ``max_speed`` (the actions run at
-    ``max_linear_speed``)."""
+    :class:`DriveSettings`, then the :class:`StateDesign` fields but those of :data:`FROM_SETTINGS` (the actions
+    run at ``max_linear_speed`` and ``max_angular_speed``, for the ``drive`` robot, over ``control_period``)."""
     values = {field.name: field.default for field in dataclasses.fields(DriveSettings)}
-    values.update((name, value) for name, value in dataclasses.asdict(StateDesign()).items() if name != "max_speed")
+    values.update((name, value) for name, value in dataclasses.asdict(StateDesign()).items()
+                  if name not in FROM_SETTINGS)
     return {name: list(value) if isinstance(value, tuple) else value for name, value in values.items()}
 
 
 def split_parameters(values: dict[str, Any]) -> tuple[DriveSettings, StateDesign]:
     """The settings and the state design of the node's parameter values (:func:`policy_node_parameters` names)."""
     drive = {field.name: values[field.name] for field in dataclasses.fields(DriveSettings)}
-    design = {field.name: values[field.name] for field in dataclasses.fields(StateDesign) if field.name != "max_speed"}
+    design = {field.name: values[field.name] for field in dataclasses.fields(StateDesign)
+              if field.name not in FROM_SETTINGS}
     settings = DriveSettings(**drive)
-    return settings, StateDesign(**design, max_speed=settings.max_linear_speed)
+    return settings, StateDesign(**design, **{name: getattr(settings, setting)
+                                              for name, setting in FROM_SETTINGS.items()})
 
 
 class Pose2D(NamedTuple):
@@ -215,17 +223,6 @@ def sector_state(beams: Beams, goal_bearing: float, sectors: int, robot_radius: 
     return clearances
 
 
-def robot_command(heading: float, settings: DriveSettings) -> tuple[float, float, float]:
-    """The command ``(vx, vy, wz)`` of a robot-frame heading θ (rad) under ``settings.drive``, within the robot's
-    limits (module docstring)."""
-    speed = settings.max_linear_speed
-    if settings.drive == "omni":
-        return speed * math.cos(heading), speed * math.sin(heading), 0.0
-    error = float(wrap(heading))
-    yaw_rate = max(-settings.max_angular_speed, min(settings.max_angular_speed, settings.heading_gain * error))
-    return speed * max(math.cos(error), 0.0), 0.0, yaw_rate
-
-
 def clamp_command(command: tuple[float, float, float], settings: DriveSettings) -> tuple[float, float, float]:
     """``command`` with its planar speed scaled down to ``max_linear_speed`` (direction kept) and its yaw rate
     clipped to ``max_angular_speed``."""
@@ -243,14 +240,19 @@ class DrivingPolicy:
     ----------
     settings : DriveSettings
     design : StateDesign
-        Must match the checkpoint's partitions; its ``max_speed`` is ``settings.max_linear_speed``.
+        Must match the checkpoint's partitions, and its robot the checkpoint's and ``settings.drive``; its
+        ``max_speed`` is ``settings.max_linear_speed``.
     learner : FuzzyQLearner, optional
         The learner to act with; by default the one in ``settings.checkpoint`` (``None`` for the straight policy).
     """
 
     def __init__(self, settings: DriveSettings, design: StateDesign, learner: FuzzyQLearner | None = None) -> None:
+        if design.robot != settings.drive:
+            raise FuzzyQError(f"drive is {settings.drive!r} but the state design's robot is {design.robot!r}")
         if settings.policy == "learned":
-            learner = learner if learner is not None else load_learner(settings.checkpoint)
+            if learner is None:
+                learner = load_learner(settings.checkpoint)
+                require_robot(settings.checkpoint, settings.drive)
             if not design.matches(learner.value_function):
                 raise FuzzyQError(f"checkpoint {settings.checkpoint}: its partitions do not match the state design "
                                   "parameters (sectors, clearance_centres, distance_centres, memory, "
@@ -295,5 +297,5 @@ class DrivingPolicy:
         state = self.builder.state_of(clearances, goal.bearing, goal.distance)
         action = d.actions // 2 if self.learner is None else self.learner.greedy_action(state)
         heading = goal.bearing + float(d.action_angles[action])
-        self.builder.command(action, goal.bearing)
-        return Decision(state, action, heading, clamp_command(robot_command(heading, self.settings), self.settings))
+        command = self.builder.command(action, goal.bearing)
+        return Decision(state, action, heading, clamp_command(command, self.settings))

@@ -63,6 +63,7 @@ from fuzzy_q_ros.navigation.defaults import (
     learner_config,
 )
 from fuzzy_q_ros.navigation.designs import DESIGNS, full_consequents
+from fuzzy_q_ros.navigation.evaluation import require_robot
 from fuzzy_q_ros.navigation.metrics import EpisodeStats
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.reduced.learning import ReducedValueFunction, choose_refinement
@@ -259,8 +260,8 @@ class RuleBaseLifecycle:
         self._reported: tuple[tuple[int, ...], tuple[int, ...]] | None = None
         """The ranks and sets per mode of the rank-adaptive value function at the last :meth:`form_changed`."""
         name = design_name(design)
-        self.task: dict[str, Any] = {"design": name} if name else {}
-        """What a checkpoint records of the task: the design's name, when known."""
+        self.task: dict[str, Any] = {"robot": design.robot, **({"design": name} if name else {})}
+        """What a checkpoint records of the task: the robot and, when known, the design's name."""
 
     @property
     def learner(self) -> FuzzyQLearner:
@@ -344,6 +345,7 @@ class RuleBaseLifecycle:
         scratch = settings.rule_base == "reduced_adaptive" and settings.learning and not settings.reduce_after_steps
         if settings.checkpoint_in:
             learner = load_learner(Path(settings.checkpoint_in))
+            require_robot(settings.checkpoint_in, self.design.robot)
             if not self.design.matches(learner.value_function):
                 raise FuzzyQError(f"checkpoint_in: {settings.checkpoint_in} was trained with another state design "
                                   "(partitions differ from the sectors/centres/actions parameters)")

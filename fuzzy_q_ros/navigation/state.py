@@ -18,6 +18,12 @@ Action u of U: a **heading relative to the goal bearing**, the core ``action_cen
 "straight to the goal"). It maps to the robot-frame velocity ``max_speed·(cos θ, sin θ)`` with θ = φ + angle,
 yaw rate 0: the omnidirectional robot translates, its heading never changes.
 
+The ``diff_drive`` robot (``robot``; a unicycle, it cannot move sideways) maps the same heading θ by
+:func:`turn_then_drive`: it turns onto θ within the step as far as its yaw rate allows and drives forward only as
+far as it faces θ. Its memory dimension is its own heading relative to the goal bearing, -φ (a unicycle moves
+along its heading, so this is its motion heading, as for the omni robot), at every step including the first
+(docs/decisions/0018-diff-drive-design.md).
+
 The reasons for these defaults (the memory dimension, four distance sets, U = 16, the clearance centres) are in
 docs/decisions/. The default rule base has 3^8·4·5 = 131,220 state rules × 16 actions ≈ 2.1 M consequents, of
 which at most 2^10 = 1024 rules fire per step (2^k for the k sector clearances between two cores).
@@ -35,6 +41,7 @@ from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from sim_node.world import WorldConfig
+from sim_node.world_config import ROBOTS
 
 TWO_PI = 2.0 * math.pi
 
@@ -71,6 +78,13 @@ class StateDesign:
     """Subtracted from the ranges (measured from the robot centre) to give clearances (m, >= 0)."""
     max_speed: float = WorldConfig.max_speed
     """Speed of every action (m/s, > 0)."""
+    robot: str = WorldConfig.robot
+    """The robot the actions command (:data:`~sim_node.world_config.ROBOTS`): ``omni`` translates along the
+    heading, ``diff_drive`` turns and drives (:func:`turn_then_drive`) and remembers its own heading."""
+    max_yaw_rate: float = WorldConfig.max_yaw_rate
+    """``diff_drive``: the largest yaw rate of a command (rad/s, > 0)."""
+    control_period: float = WorldConfig.control_period
+    """``diff_drive``: the duration of one command (s, > 0), over which it turns onto the heading."""
 
     def __post_init__(self) -> None:
         for name in ("sectors", "actions"):
@@ -85,8 +99,13 @@ class StateDesign:
             raise FuzzyQError(f"StateDesign.memory must be a bool, got {self.memory!r}")
         if not (math.isfinite(self.robot_radius) and self.robot_radius >= 0):
             raise FuzzyQError(f"StateDesign.robot_radius must be a finite number >= 0, got {self.robot_radius!r}")
-        if not (math.isfinite(self.max_speed) and self.max_speed > 0):
-            raise FuzzyQError(f"StateDesign.max_speed must be a finite number > 0, got {self.max_speed!r}")
+        for name in ("max_speed", "max_yaw_rate", "control_period"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value)
+                                                                                   and value > 0):
+                raise FuzzyQError(f"StateDesign.{name} must be a finite number > 0, got {value!r}")
+        if self.robot not in ROBOTS:
+            raise FuzzyQError(f"StateDesign.robot must be one of {ROBOTS}, got {self.robot!r}")
 
     @property
     def n_dimensions(self) -> int:
@@ -195,7 +214,10 @@ class StateBuilder:
         state[: d.sectors] = clearances
         state[d.sectors] = goal_distance
         if d.memory:
-            previous = goal_bearing if self.previous_heading is None else self.previous_heading
+            if d.robot == "diff_drive":
+                previous = 0.0
+            else:
+                previous = goal_bearing if self.previous_heading is None else self.previous_heading
             memory = (previous - goal_bearing + math.pi) % TWO_PI - math.pi
             state[d.sectors + 1] = memory if memory < math.pi else -math.pi
         return state
@@ -204,9 +226,21 @@ class StateBuilder:
         """The robot-frame velocity (vx, vy, wz) of ``action`` at this goal bearing; remembered for the memory."""
         heading = goal_bearing + float(self._angles[action])
         self.previous_heading = heading
-        speed = self.design.max_speed
-        return speed * math.cos(heading), speed * math.sin(heading), 0.0
+        d = self.design
+        if d.robot == "diff_drive":
+            return turn_then_drive(heading, d)
+        return d.max_speed * math.cos(heading), d.max_speed * math.sin(heading), 0.0
 
     def straight(self, goal_bearing: float) -> tuple[float, float, float]:
         """The baseline command: full speed straight at the goal."""
         return self.command(self.design.actions // 2, goal_bearing)
+
+
+def turn_then_drive(heading: float, design: StateDesign) -> tuple[float, float, float]:
+    """The diff_drive command ``(v, 0, ω)`` (m/s, rad/s, robot frame) towards the robot-frame ``heading`` θ (rad):
+    ``ω = clip(θ / control_period, ±max_yaw_rate)`` (onto θ within one step when the yaw rate allows) and
+    ``v = max_speed · max(cos θ, 0)`` (forward only as far as the robot faces θ: on the spot for |θ| >= π/2), θ
+    wrapped into [-π, π)."""
+    error = (heading + math.pi) % TWO_PI - math.pi
+    limit = design.max_yaw_rate
+    return design.max_speed * max(math.cos(error), 0.0), 0.0, max(-limit, min(limit, error / design.control_period))

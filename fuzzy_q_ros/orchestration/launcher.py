@@ -56,7 +56,7 @@ NODE_UMASK = 0o077
 every file they write, are readable by their user only."""
 LOCKSTEP_PAIR = ("sim_node", "learner_node")
 
-ParameterValue = bool | int | float | str
+ParameterValue = bool | int | float | str | list[int] | list[float]
 
 
 class NodeExitedError(FuzzyQError):
@@ -125,7 +125,12 @@ def place(pid: int, name: str, cpus: Set[int]) -> None:
 
 
 def format_parameter(value: ParameterValue) -> str:
-    """A value as the YAML text of a ``-p name:=value`` override that rcl parses back to the same type."""
+    """A value as the YAML text of a ``-p name:=value`` override that rcl parses back to the same type (a list or
+    tuple of one scalar type as a YAML flow sequence: an array parameter)."""
+    if isinstance(value, list | tuple):
+        if not value or len({type(item) for item in value}) != 1 or isinstance(value[0], list | tuple):
+            raise FuzzyQError(f"an array parameter override must be a non-empty list of one scalar type, got {value!r}")
+        return "[" + ", ".join(format_parameter(item) for item in value) + "]"
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):

@@ -1,10 +1,12 @@
 """``/scan`` and ``/goal``: the ring of range readings and the goal, both as ``sensor_msgs/LaserScan``.
 
-Decoded LaserScan (REP 117): a beam whose range is finite and within ``[range_min, range_max]`` is a *return*.
-Every other value (``+inf``: nothing within ``range_max``; ``-inf``: too close to measure; ``NaN``: erroneous;
-a finite value outside the limits) is *no return*: its decoded range is ``range_max`` and its ``valid`` flag is
-False. So ``Scan.ranges`` is always finite, in ``[range_min, range_max]``, and the mask says which beams saw
-something. The goal is a one-beam LaserScan: its angle is the bearing, its range the distance.
+Decoded LaserScan (REP 117): a beam whose range is finite and within ``[range_min, range_max]`` is a *return*, and
+so is ``-inf`` (too close to measure), decoded as ``range_min``. Every other value (``+inf``: nothing within
+``range_max``; ``NaN``: erroneous; a finite value outside the limits) is *no return*: its decoded range is
+``range_max`` and its ``valid`` flag is False. So ``Scan.ranges`` is always finite, in ``[range_min, range_max]``,
+and the mask says which beams saw something (the rules of the driving policy, ``fuzzy_q_ros.navigation.driving``,
+whose ``NaN`` and out-of-limit beams a ring of fixed beams cannot leave out). The goal is a one-beam LaserScan: its
+angle is the bearing, its range the distance.
 """
 
 from __future__ import annotations
@@ -146,8 +148,9 @@ def decode_scan(msg: LaserScan | bytes | cdr.ScanFields, expected_beams: int | N
     if not (math.isfinite(range_min) and math.isfinite(range_max) and 0.0 <= range_min < range_max):
         raise FuzzyQError(f"scan limits must satisfy 0 <= range_min < range_max (finite), got {range_min}, {range_max}")
     values = raw.astype(np.float64)
-    valid = (values >= range_min) & (values <= range_max)
-    ranges = np.where(valid, values, range_max)
+    near = values == -math.inf
+    valid = ((values >= range_min) & (values <= range_max)) | near
+    ranges = np.where(near, range_min, np.where(valid, values, range_max))
     scan_time = float(fields.scan_time)
     return Scan(ranges, valid, angle_min, increment, range_min, range_max,
                 parts_to_ns(fields.stamp_sec, fields.stamp_nanosec), scan_time if math.isfinite(scan_time) else 0.0)

@@ -57,8 +57,8 @@ def test_scan_round_trip_over_the_wire_is_exact(ranges: np.ndarray, stamp_ns: in
 def test_scan_no_return_rules_of_rep_117() -> None:
     raw = [1.0, math.inf, -math.inf, math.nan, 0.05, 4.5, 0.1, 4.0]
     scan = cv.decode_scan(wire(ring_scan(raw, range_min=0.1, range_max=4.0)))
-    np.testing.assert_array_equal(scan.valid, [True, False, False, False, False, False, True, True])
-    np.testing.assert_array_equal(scan.ranges, [1.0, 4.0, 4.0, 4.0, 4.0, 4.0, np.float32(0.1), 4.0])
+    np.testing.assert_array_equal(scan.valid, [True, False, True, False, False, False, True, True])
+    np.testing.assert_array_equal(scan.ranges, [1.0, 4.0, np.float32(0.1), 4.0, 4.0, 4.0, np.float32(0.1), 4.0])
     assert np.all(np.isfinite(scan.ranges))
 
 

@@ -28,11 +28,10 @@ from fuzzy_q_ros.navigation.driving import (
     goal_geometry,
     measured_beams,
     policy_node_parameters,
-    robot_command,
     sector_state,
     split_parameters,
 )
-from fuzzy_q_ros.navigation.state import StateDesign, sector_clearances
+from fuzzy_q_ros.navigation.state import StateBuilder, StateDesign, sector_clearances
 from sim_node.world import World, WorldConfig
 
 RADIUS = 0.2
@@ -147,20 +146,25 @@ def test_goal_geometry_in_the_robot_frame(x: float, y: float, yaw: float, gx: fl
 
 @settings(max_examples=200, deadline=None)
 @given(st.floats(-10, 10), st.sampled_from(["omni", "diff_drive"]), st.floats(0.05, 3.0), st.floats(0.1, 4.0),
-       st.floats(0.1, 10.0))
+       st.floats(0.05, 2.0))
 def test_commands_stay_within_the_robot_limits(heading: float, drive: str, linear: float, angular: float,
-                                               gain: float) -> None:
+                                               period: float) -> None:
+    """The policy's command of a heading (the straight action at goal bearing ``heading``) is the design's mapping
+    for the robot, within its limits: omni translates, diff_drive turns onto the heading and drives forward."""
     s = DriveSettings(policy="straight", drive=drive, max_linear_speed=linear, max_angular_speed=angular,
-                      heading_gain=gain)
-    vx, vy, wz = clamp_command(robot_command(heading, s), s)
+                      control_period=period)
+    _, design = split_parameters({**policy_node_parameters(), **dataclasses.asdict(s)})
+    assert (design.robot, design.max_speed, design.max_yaw_rate, design.control_period) == (drive, linear, angular,
+                                                                                            period)
+    vx, vy, wz = clamp_command(StateBuilder(design).straight(heading), s)
     assert math.hypot(vx, vy) <= linear * (1 + 1e-12) and abs(wz) <= angular
     if drive == "omni":
         assert (vx, vy, wz) == pytest.approx((linear * math.cos(heading), linear * math.sin(heading), 0.0))
     else:
         error = math.remainder(heading, 2 * math.pi)
         assert vy == 0.0 and vx >= 0.0, "a differential robot never drives sideways or backwards"
-        assert vx == pytest.approx(linear * max(math.cos(error), 0.0))
-        assert wz == pytest.approx(max(-angular, min(angular, gain * error)), abs=1e-9)
+        assert vx == pytest.approx(linear * max(math.cos(error), 0.0), abs=1e-12)
+        assert wz == pytest.approx(max(-angular, min(angular, error / period)), abs=1e-9)
     big = clamp_command((30.0, -40.0, -99.0), s)
     assert math.hypot(*big[:2]) == pytest.approx(linear) and big[0] / big[1] == pytest.approx(-0.75)
     assert big[2] == -angular
@@ -237,6 +241,54 @@ def test_same_commands_as_the_lockstep_agent_on_the_simulators_observations() ->
                 expected = agent.step(ranges, obs.angles, obs.goal_bearing, obs.goal_distance, reward=0.0,
                                       terminated=False, truncated=False)
     assert steps > 60 and actions > 10, "the random rule base does not just head for the goal"
+
+
+def test_diff_drive_same_commands_as_the_lockstep_agent_on_the_simulators_observations() -> None:
+    """Differential, diff_drive: the 360-beam TurtleBot3-like scan as /scan carries it (float32, +inf for no return,
+    -inf below range_min), the pose and goal as odometry and a goal pose; the learner's greedy NavigationAgent on
+    the same scan as the learner node decodes it (-inf read as range_min, +inf as range_max). Same random rule base
+    of the robot's design: the same action and (v, 0, ω) command at every step, the robot driven by them."""
+    from fuzzy_q_ros.navigation.defaults import robot_settings
+
+    config, design = robot_settings("diff_drive")
+    learner = FuzzyQLearner(design.rule_base(), FQLConfig(seed=4))
+    learner.value_function.q[...] = np.random.default_rng(4).normal(size=learner.value_function.q.shape)
+    agent = NavigationAgent(learner, design, learn=False)
+    settings_ = DriveSettings(checkpoint="in memory", drive="diff_drive", max_linear_speed=config.max_speed,
+                              max_angular_speed=config.max_yaw_rate, control_period=config.control_period,
+                              goal_tolerance=config.goal_radius)
+    _, policy_design = split_parameters({**policy_node_parameters(), **dataclasses.asdict(settings_),
+                                         **{name: getattr(design, name) for name in ("clearance_centres",
+                                                                                     "distance_centres",
+                                                                                     "memory_centres",
+                                                                                     "robot_radius")}})
+    assert policy_design == design
+    policy = DrivingPolicy(settings_, policy_design, learner=learner)
+    range_min, range_max = float(np.float32(config.ray_range_min)), config.ray_range
+    steps = turning = 0
+    with World(config) as world:
+        for seed in range(6):
+            obs = world.reset(seed)
+            policy.set_goal(*world.goal)
+            decoded = obs.ranges
+            expected = agent.start(decoded, obs.angles, obs.goal_bearing, obs.goal_distance)
+            for _ in range(80):
+                wire = obs.scan_ranges.astype(np.float32).astype(float)
+                decision = policy.decide(RangeScan(wire, -math.pi, 2 * math.pi / config.num_rays, range_min,
+                                                   range_max), Pose2D(*obs.pose))
+                assert decision.action == agent.action
+                assert decision.command == pytest.approx(expected, abs=1e-12)
+                assert decision.command[1] == 0.0
+                steps += 1
+                turning += decision.command[2] != 0.0
+                obs, _, terminated, truncated, _ = world.step(decision.command)
+                if terminated or truncated:
+                    break
+                wire = obs.scan_ranges.astype(np.float32).astype(float)
+                decoded = np.where(np.isneginf(wire), range_min, np.where(np.isposinf(wire), range_max, wire))
+                expected = agent.step(decoded, obs.angles, obs.goal_bearing, obs.goal_distance, reward=0.0,
+                                      terminated=False, truncated=False)
+    assert steps > 60 and turning > 20, "the random rule base turns the robot"
 
 
 def test_no_beam_at_all_is_all_unseen() -> None:

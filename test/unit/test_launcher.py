@@ -40,7 +40,7 @@ machine)."""
 
 
 @pytest.mark.parametrize("value", [True, False, 0, -7, 0.1, 1e-05, 3.0, "random", "/tmp/a b.rrd", "", "1.5", "true",
-                                   "it's", "a: b"])
+                                   "it's", "a: b", [0.0, 0.2, 0.8], [-3.141592653589793, 1e-05], [3, 3, 2]])
 def test_parameter_overrides_parse_back_to_the_same_value(value: object) -> None:
     parsed = yaml.safe_load(format_parameter(value))
     assert parsed == value
@@ -51,7 +51,10 @@ def test_bad_overrides_and_names_are_refused() -> None:
     with pytest.raises(FuzzyQError, match="finite"):
         format_parameter(float("nan"))
     with pytest.raises(FuzzyQError, match="bool, int, float or str"):
-        format_parameter([1, 2])
+        format_parameter({1: 2})
+    for array in ([], [1, 2.0], [[1.0]]):
+        with pytest.raises(FuzzyQError, match="non-empty list of one scalar type"):
+            format_parameter(array)
     with pytest.raises(FuzzyQError, match="unknown node"):
         NodeSpec.of("planner_node")
     with pytest.raises(FuzzyQError, match="unique"):

@@ -1,11 +1,13 @@
-"""`fuzzy_q eval --checkpoint PATH --episodes N --seed S [--layout L] [--obstacles K] [--rule-base full|reduced]
-[--ranks r1,…] [--policy learned|straight] [--design NAME] --json`: greedy evaluation on fresh seeded worlds,
-in-process.
+"""`fuzzy_q eval --checkpoint PATH --episodes N --seed S [--robot R] [--layout L] [--obstacles K]
+[--rule-base full|reduced] [--ranks r1,…] [--policy learned|straight] --json`: greedy evaluation on fresh seeded
+worlds, in-process.
 
-The state design is the one the checkpoint's partitions describe; ``--design NAME``
-(:data:`~fuzzy_q_ros.navigation.designs.DESIGNS`) only checks that it is that design (the name the checkpoint
-records, or for a checkpoint that records none, the partitions), and refuses a mismatch. A reduced-learning checkpoint
-(``rule_base: reduced_adaptive``) is evaluated with ``--rule-base reduced``, from its core and bases.
+The robot and its world (:data:`~sim_node.world_config.ROBOT_PRESETS`) are the ones the checkpoint was trained for
+(``--robot``, if given, must name it); ``--policy straight`` drives ``--robot`` (default omni). The state design is
+the one the checkpoint's partitions describe; ``--design NAME`` (:data:`~fuzzy_q_ros.navigation.designs.DESIGNS`)
+only checks that it is that design (the name the checkpoint records, or for a checkpoint that records none, the
+partitions), and refuses a mismatch. A reduced-learning checkpoint (``rule_base: reduced_adaptive``) is evaluated
+with ``--rule-base reduced``, from its core and bases.
 
 Episode i runs on the world of seed ``S + i`` (default S = 10^6, far from the training seeds, see
 :mod:`fuzzy_q_ros.navigation.training`). ``--rule-base reduced`` reduces a full checkpoint by HOSVD to ``--ranks``
@@ -13,8 +15,8 @@ Episode i runs on the world of seed ``S + i`` (default S = 10^6, far from the tr
 ``DEFAULT_RANKS``) or uses a reduced checkpoint as it is. ``--policy straight`` heads straight
 for the goal (the baseline; no checkpoint needed). Prints one JSON object with ``episodes``, ``success_rate``,
 ``collision_rate``, ``timeout_rate``, ``mean_steps``, ``mean_return``, ``seeds`` ([first, last]), ``layout``,
-``obstacles``, ``policy``, ``design`` (the recorded name, or null), ``rule_base`` and, for a reduced rule base,
-``ranks`` and ``stored_parameters`` / ``stored_full``.
+``obstacles``, ``policy``, ``robot``, ``design`` (the recorded name, or null), ``rule_base`` and, for a reduced
+rule base, ``ranks`` and ``stored_parameters`` / ``stored_full``.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ from fuzzy_q_ros.navigation.defaults import (
     LAYOUTS,
     OBSTACLES,
     POLICIES,
+    ROBOT_NAMES,
+    robot_settings,
 )
 from fuzzy_q_ros.navigation.designs import DESIGN_NAMES
 
@@ -46,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=EVAL_EPISODES,
                         help=f"number of episodes (default {EVAL_EPISODES})")
     parser.add_argument("--seed", type=int, default=EVAL_SEED, help=f"first episode seed (default {EVAL_SEED})")
+    parser.add_argument("--robot", choices=ROBOT_NAMES,
+                        help="the robot and its world (default: the checkpoint's; with --policy straight "
+                             f"{ROBOT_NAMES[0]})")
     parser.add_argument("--design", choices=DESIGN_NAMES,
                         help="check that the checkpoint was trained with this named state design (its partitions "
                              "give the design; a mismatch is refused)")
@@ -64,19 +71,26 @@ def evaluation(args: argparse.Namespace) -> dict:
     from fuzzy_q_ros.core.checkpoint import load_learner
     from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
     from fuzzy_q_ros.core.rule_base import RuleBase
-    from fuzzy_q_ros.navigation.evaluation import evaluate
+    from fuzzy_q_ros.navigation.evaluation import checkpoint_robot, evaluate, require_robot
     from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
 
     report: dict = {"policy": args.policy}
     if args.policy == "straight":
         if args.checkpoint is not None or args.rule_base != "full" or args.ranks is not None or args.design:
             raise FuzzyQError("--policy straight takes no --checkpoint, --rule-base, --ranks or --design")
-        return {**report, **evaluate("straight", args.episodes, args.seed, layout=args.layout,
-                                     obstacles=args.obstacles).to_dict(outcomes=True)}
+        robot = args.robot or ROBOT_NAMES[0]
+        world, _ = robot_settings(robot)
+        return {**report, "robot": robot, **evaluate("straight", args.episodes, args.seed, layout=args.layout,
+                                                     obstacles=args.obstacles, world=world).to_dict(outcomes=True)}
     if args.checkpoint is None:
         raise FuzzyQError("--checkpoint is required with --policy learned")
     learner = load_learner(args.checkpoint)
+    robot = checkpoint_robot(args.checkpoint)
+    if args.robot is not None:
+        require_robot(args.checkpoint, args.robot)
+    report["robot"] = robot
     report["design"] = checkpoint_design(args.checkpoint, learner.value_function, args.design)
+    world, _ = robot_settings(robot)
     vf = learner.value_function
     if args.rule_base == "full" and not isinstance(vf, RuleBase):
         raise FuzzyQError(f"{args.checkpoint} holds a {vf.checkpoint_kind!r} rule base; use --rule-base reduced")
@@ -91,8 +105,8 @@ def evaluation(args: argparse.Namespace) -> dict:
         stored = vf.n_parameters if hasattr(vf, "n_parameters") else vf.stored_parameters
         report.update(ranks=list(vf.ranks), stored_parameters=int(stored), stored_full=int(stored_full),
                       compression=stored_full / stored)
-    return {**report, **evaluate(learner, args.episodes, args.seed, layout=args.layout,
-                                 obstacles=args.obstacles).to_dict(outcomes=True)}
+    return {**report, **evaluate(learner, args.episodes, args.seed, layout=args.layout, obstacles=args.obstacles,
+                                 world=world).to_dict(outcomes=True)}
 
 
 def checkpoint_design(path: Path, value_function: object, name: str | None) -> str | None:
@@ -120,8 +134,8 @@ def run(args: argparse.Namespace) -> int:
         print_json(report)
         return 0
     report = evaluation(args)
-    print(f"{report['episodes']} episodes (seeds {report['seeds'][0]}..{report['seeds'][1]}, {args.layout}, "
-          f"{args.obstacles} obstacles), {args.policy} policy: success {report['success_rate']:.1%}, collision "
-          f"{report['collision_rate']:.1%}, timeout {report['timeout_rate']:.1%}, mean steps "
+    print(f"{report['episodes']} episodes (seeds {report['seeds'][0]}..{report['seeds'][1]}, {report['robot']}, "
+          f"{args.layout}, {args.obstacles} obstacles), {args.policy} policy: success {report['success_rate']:.1%}, "
+          f"collision {report['collision_rate']:.1%}, timeout {report['timeout_rate']:.1%}, mean steps "
           f"{report['mean_steps']:.1f}")
     return 0

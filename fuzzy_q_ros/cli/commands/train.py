@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import math
 import signal
@@ -40,14 +41,18 @@ from fuzzy_q_ros.navigation.defaults import (
     MAX_MINUTES,
     OBSTACLES,
     REDUCED_STEP_SIZE,
+    ROBOT_NAMES,
     RULE_BASES,
     RUN_CHECKPOINT,
     RUN_RECORDING,
     RUN_SUMMARY,
     STABILITY_WINDOW,
     learner_config,
+    robot_settings,
 )
 from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, RECIPES, design_named, full_consequents
+from fuzzy_q_ros.navigation.state import StateDesign
+from sim_node.world_config import ROBOT_PRESETS
 
 if TYPE_CHECKING:
     from fuzzy_q_ros.orchestration.graph_run import RunRecord
@@ -90,7 +95,6 @@ DESIGN_PARAMETERS = ("sectors", "clearance_centres", "distance_centres", "memory
 """The learner node's parameters that ``--design`` sets."""
 
 
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/latest"),
                         help="directory for the checkpoint, the .rrd recording, summary.json and the node logs "
@@ -105,6 +109,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default {MAX_MINUTES:g}; 0 = no limit)")
     parser.add_argument("--seed", type=_non_negative, default=0,
                         help="seed of the world's episode sequence and of the learner's exploration (default 0)")
+    parser.add_argument("--robot", choices=ROBOT_NAMES, default=ROBOT_NAMES[0],
+                        help=f"the robot and its layout (default {ROBOT_NAMES[0]}; diff_drive: a TurtleBot3-Burger-"
+                             "like unicycle in the default layout scaled to it, sim_node.world_config.ROBOT_PRESETS)")
     parser.add_argument("--layout", choices=LAYOUTS, default=LAYOUTS[0], help=f"world layout (default {LAYOUTS[0]})")
     parser.add_argument("--obstacles", type=_non_negative, default=OBSTACLES,
                         help=f"obstacles of the random layout (default {OBSTACLES})")
@@ -166,7 +173,9 @@ def check_form(args: argparse.Namespace) -> None:
 
 
 def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> dict[str, dict[str, Any]]:
-    """The ``-p`` overrides of each node for this run (everything else comes from ``config/<node>.yaml``)."""
+    """The ``-p`` overrides of each node for this run (everything else comes from ``config/<node>.yaml``): the sim
+    takes the ``--robot``'s :data:`~sim_node.world_config.ROBOT_PRESETS` entry, the learner its state design
+    fields that differ from the defaults and its beam count."""
     learner: dict[str, Any] = {
         "mode": "train", "rule_base": args.rule_base, "seed": args.seed,
         "checkpoint_in": str(args.resume) if args.resume else "", "checkpoint_out": str(out / RUN_CHECKPOINT),
@@ -175,6 +184,13 @@ def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> d
     }
     if steps is not None and args.resume is None:
         learner["epsilon_decay_steps"] = learner_config(steps, args.seed).epsilon_decay_steps
+    world, design = robot_settings(args.robot)
+    preset = ROBOT_PRESETS[args.robot]
+    default = dataclasses.asdict(StateDesign())
+    learner.update({name: list(value) if isinstance(value, tuple) else value
+                    for name, value in dataclasses.asdict(design).items() if value != default[name]})
+    if "num_rays" in preset:
+        learner["num_rays"] = world.num_rays
     if args.design is not None:
         learner.update(design_parameters(args.design))
     if args.rule_base != "full" and args.resume is None:
@@ -183,7 +199,8 @@ def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> d
     if args.rule_base == "reduced_adaptive":
         learner.update(growth_threshold=float(args.growth_threshold), max_parameters=args.max_parameters)
     return {
-        "sim_node": {"mode": "lockstep", "seed": args.seed, "layout": args.layout, "obstacle_count": args.obstacles},
+        "sim_node": {"mode": "lockstep", **preset, "seed": args.seed, "layout": args.layout,
+                     "obstacle_count": args.obstacles},
         "learner_node": learner,
         "monitor_node": {"recording_path": str(out / RUN_RECORDING), "serve_web_viewer": bool(args.live_viewer),
                          "bind_address": args.bind},
@@ -233,7 +250,7 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
         "status": record.status,
         "error": record.error,
         "parameters": {
-            "episodes": args.episodes, "steps": steps, "seed": args.seed, "layout": args.layout,
+            "episodes": args.episodes, "steps": steps, "seed": args.seed, "robot": args.robot, "layout": args.layout,
             "obstacles": args.obstacles, "rule_base": args.rule_base, "design": args.design,
             "resume": str(args.resume) if args.resume else None, "live_viewer": bool(args.live_viewer),
             "restarts": args.restarts, "checkpoint_seconds": args.checkpoint_seconds, "node_overrides": parameters,
@@ -276,8 +293,9 @@ def final_eval(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any] | N
     from fuzzy_q_ros.core.checkpoint import load_learner
     from fuzzy_q_ros.navigation.evaluation import evaluate
 
-    return evaluate(load_learner(checkpoint), args.eval_episodes, layout=args.layout,
-                    obstacles=args.obstacles).to_dict()
+    world, _ = robot_settings(args.robot)
+    return evaluate(load_learner(checkpoint), args.eval_episodes, layout=args.layout, obstacles=args.obstacles,
+                    world=world).to_dict()
 
 
 def _stop(signum: int, _frame: object) -> None:
