@@ -72,6 +72,8 @@ RUN_RECORDING = "fuzzy_q.rrd"
 """The rerun recording of a training run, in its output directory."""
 RUN_SUMMARY = "summary.json"
 """The summary of a training run, in its output directory."""
+RUN_BAG = "bag"
+"""The rosbag2 bag (MCAP) of a training run's topics (``fuzzy_q train --bag``), in its output directory."""
 
 ROBOT_DESIGNS: dict[str, dict[str, Any]] = {
     "omni": {},

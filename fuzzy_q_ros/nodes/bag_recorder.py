@@ -10,18 +10,31 @@ it, else BEST_EFFORT; TRANSIENT_LOCAL when every publisher offers it (a latched 
 else VOLATILE; KEEP_LAST :data:`DEPTH`. Each message is stamped with its receipt time (ns since the epoch, system
 clock), as rosbag2 does by default. A topic whose type the Jazzy type store of rosbags does not know is not recorded;
 it is named in the log and in :attr:`BagRecorder.skipped`.
+
+Topics whose type and publisher QoS are known beforehand (``known``) are subscribed at once, before any publisher
+exists, so a recorder started before a graph misses none of their messages. Every subscription is in the node's
+``hot`` group, taken on the lean spin loop of :mod:`msg_tools.hot_path` by :func:`main`, the recorder process of
+``fuzzy_q train --bag``: ``python -m fuzzy_q_ros.nodes.bag_recorder --output DIR``, which records
+:data:`msg_tools.conversions.topics.TRAINING_TOPICS` and reports on ``/diagnostics`` (status
+:data:`STATUS_NAME`: ``recorded <topic>`` and ``publishers <topic>``, the publishers matched so far) until SIGINT.
 """
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import os
+import sys
 import time
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+import rclpy
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
@@ -29,6 +42,9 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from fuzzy_q_ros.errors import FuzzyQError
+from msg_tools import conversions as cv
+from msg_tools import hot_path
+from msg_tools.conversions.topics import TRAINING_TOPICS
 
 NODE_NAME = "fuzzy_q_bag_recorder"
 """The recorder's node name, followed by its process id (several recorders can share a domain)."""
@@ -38,6 +54,9 @@ DEPTH = 1000
 """Subscription history: a burst this long is kept while the recorder catches up."""
 BAG_VERSION = 9
 """The rosbag2 metadata version Jazzy writes."""
+STATUS_NAME = "bag_recorder"
+"""The recorder's status on ``/diagnostics`` (with ``report``)."""
+REPORT_PERIOD_S = 1.0
 _NEVER = QosTime(0, 0)
 
 
@@ -74,7 +93,9 @@ def bag_qos(profile: QoSProfile) -> Qos:
 class BagRecorder(Node):
     """Records ``topics`` (or every topic, ``record_all``) into an open rosbags ``Writer`` (module docstring)."""
 
-    def __init__(self, writer: Writer, topics: list[str], *, record_all: bool, **kwargs: object) -> None:
+    def __init__(self, writer: Writer, topics: list[str], *, record_all: bool,
+                 known: Mapping[str, tuple[str, QoSProfile]] | None = None, report: bool = False,
+                 **kwargs: object) -> None:
         super().__init__(f"{NODE_NAME}_{os.getpid()}", **kwargs)
         if not record_all and not topics:
             raise FuzzyQError("name the topics to record, or record all of them (-a)")
@@ -83,8 +104,14 @@ class BagRecorder(Node):
         self.counts: Counter[str] = Counter()
         self.skipped: dict[str, str] = {}
         self._recorded: dict[str, object] = {}
+        self.hot = hot_path.HotCallbackGroup()
+        for topic, (type_name, offered) in (known or {}).items():
+            self._record(topic, type_name, [offered])
         self.discover()
         self.create_timer(DISCOVERY_PERIOD_S, self.discover)
+        if report:
+            self._report_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
+            self.create_timer(REPORT_PERIOD_S, self.report)
 
     def discover(self) -> None:
         """Subscribe to every wanted topic that has appeared since the last look."""
@@ -97,23 +124,34 @@ class BagRecorder(Node):
             publishers = [info for info in self.get_publishers_info_by_topic(topic) if info.node_name not in own]
             if not publishers:
                 continue
-            type_name = types[0]
-            if type_name not in self.types.fielddefs:
-                self.skipped[topic] = f"type {type_name} is not in the ROS 2 Jazzy type store"
-                self.get_logger().warning(f"not recording {topic}: {self.skipped[topic]}")
-                continue
-            try:
-                msg_type = message_class(type_name)
-            except FuzzyQError as error:
-                self.skipped[topic] = str(error)
-                self.get_logger().warning(f"not recording {topic}: {error}")
-                continue
-            offered = [info.qos_profile for info in publishers]
-            connection = self.writer.add_connection(topic, type_name, typestore=self.types,
-                                                    offered_qos_profiles=[bag_qos(p) for p in offered])
-            self._recorded[topic] = self.create_subscription(
-                msg_type, topic, self._writer_of(topic, connection), subscription_qos(offered), raw=True)
-            self.get_logger().info(f"recording {topic} ({type_name})")
+            self._record(topic, types[0], [info.qos_profile for info in publishers])
+
+    def _record(self, topic: str, type_name: str, offered: list[QoSProfile]) -> None:
+        """Subscribe to ``topic`` of ``type_name`` whose publishers offer ``offered`` (or skip it, saying why)."""
+        if type_name not in self.types.fielddefs:
+            self.skipped[topic] = f"type {type_name} is not in the ROS 2 Jazzy type store"
+            self.get_logger().warning(f"not recording {topic}: {self.skipped[topic]}")
+            return
+        try:
+            msg_type = message_class(type_name)
+        except FuzzyQError as error:
+            self.skipped[topic] = str(error)
+            self.get_logger().warning(f"not recording {topic}: {error}")
+            return
+        connection = self.writer.add_connection(topic, type_name, typestore=self.types,
+                                                offered_qos_profiles=[bag_qos(p) for p in offered])
+        self._recorded[topic] = self.create_subscription(
+            msg_type, topic, self._writer_of(topic, connection), subscription_qos(offered), raw=True,
+            callback_group=self.hot)
+        self.get_logger().info(f"recording {topic} ({type_name})")
+
+    def report(self) -> None:
+        """``/diagnostics``: per recorded topic the messages written and the publishers matched."""
+        counters = {f"recorded {topic}": self.counts[topic] for topic in self.recording}
+        counters.update((f"publishers {topic}", subscription.get_publisher_count())
+                        for topic, subscription in sorted(self._recorded.items()))
+        self._report_pub.publish(cv.encode_counters(STATUS_NAME, counters, self.get_clock().now().nanoseconds,
+                                                    f"{sum(self.counts.values())} messages"))
 
     def _writer_of(self, topic: str, connection: object) -> object:
         write, counts = self.writer.write, self.counts
@@ -186,3 +224,39 @@ def summary(path: Path) -> BagSummary:
                               0 if empty else reader.end_time, reader.message_count, topics)
     except Exception as error:  # rosbags raises its own error classes; OSError, YAML and key errors for broken bags
         raise FuzzyQError(f"cannot read the bag {path}: {error}") from None
+
+
+def main(args: list[str] | None = None) -> None:
+    """The recorder process of ``fuzzy_q train --bag``: ``--output DIR`` (a new bag directory), then the ROS
+    arguments; records :data:`~msg_tools.conversions.topics.TRAINING_TOPICS` until SIGINT or SIGTERM, then closes the
+    bag and prints the message count per topic; a refused output directory exits 2."""
+    argv = sys.argv[1:] if args is None else args
+    ours = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    parser = argparse.ArgumentParser(prog="bag_recorder")
+    parser.add_argument("--output", type=Path, required=True, help="new bag directory")
+    output = parser.parse_args(ours).output
+    try:
+        writer = open_writer(output)
+    except FuzzyQError as error:
+        print(f"bag_recorder: error: {error}", file=sys.stderr)
+        sys.exit(2)
+    rclpy.init(args=[sys.argv[0], *argv[len(ours):]])
+    node = None
+    try:
+        node = BagRecorder(writer, list(TRAINING_TOPICS), record_all=False, known=TRAINING_TOPICS, report=True)
+        hot_path.spin(node, node.hot)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        counts = dict(node.counts) if node is not None else {}
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        writer.close()
+    print(f"bag {output}: {sum(counts.values())} messages")
+    for topic in sorted(counts):
+        print(f"  {topic}: {counts[topic]}")
+
+
+if __name__ == "__main__":
+    main()

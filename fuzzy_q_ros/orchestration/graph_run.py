@@ -24,6 +24,13 @@ it ends the run at once.
 
 This process reads only the statuses of its own nodes on ``/diagnostics`` (by name); any other DiagnosticArray on
 the domain (a battery status, a malformed counter) is counted and ignored, never fatal.
+
+With ``bag`` the run's topics are recorded into a rosbag2 bag (MCAP) by a recorder process
+(:func:`fuzzy_q_ros.nodes.bag_recorder.main`, placed with the monitor, off the lockstep pair's CPU), which takes the
+messages serialized, so the lockstep pair only has one more reader. It starts first and subscribes every topic of
+:data:`msg_tools.conversions.topics.TRAINING_TOPICS` at once; the learner starts only once the recorder has matched
+the sim's publishers, and its first command waits for the recorder's ``/fuzzy_q/episode`` subscription too, so the
+bag holds every message from the first step.
 """
 
 from __future__ import annotations
@@ -60,6 +67,11 @@ MONITOR_RESTARTS = 5
 LOCKSTEP_PAIR = ("sim_node", "learner_node")
 CONFIGURATION_ERROR = 2
 """The exit status of a node that refused its parameters: it would refuse them again, so it is never restarted."""
+BAG_RECORDER = "bag_recorder"
+"""The recorder process of a run with ``bag`` (its status name on /diagnostics)."""
+BAG_RECORDER_MODULE = "fuzzy_q_ros.nodes.bag_recorder"
+SIM_TOPICS = (cv.SCAN_TOPIC, cv.GOAL_TOPIC, cv.STEP_TOPIC, cv.POSE_TOPIC, cv.SCAN_SAMPLED_TOPIC, cv.ARENA_TOPIC)
+"""The sim's topics the recorder must have matched before the learner starts."""
 RESTART_SEED_STRIDE = 2**32
 """The seed of the sim's ``r``-th restart is ``seed + r * RESTART_SEED_STRIDE`` (:func:`restart_seed`)."""
 
@@ -170,9 +182,11 @@ class Supervisor:
     (module docstring) and keeps :class:`RunRecord` up to date."""
 
     def __init__(self, graph: Graph, record: RunRecord, executor: Any, out: Path, *,
-                 parameters: Mapping[str, Mapping[str, Any]], restarts: int) -> None:
+                 parameters: Mapping[str, Mapping[str, Any]], restarts: int, recorders: int = 0) -> None:
         self.graph, self.record, self.executor, self.out = graph, record, executor, out
         self.parameters = parameters
+        self.recorders = recorders
+        """Bag recorders in the graph (0 or 1): readers of /fuzzy_q/episode besides this process and the monitor."""
         self.restarts_left = restarts
         self.monitor_deaths = 0
         self.abandoned: set[str] = set()
@@ -222,6 +236,16 @@ class Supervisor:
             if time.monotonic() - began > STALL_TIMEOUT_S:
                 raise FuzzyQError(f"{name} did not report on /diagnostics within {STALL_TIMEOUT_S:.0f} s; see "
                                   f"{self.out / (name + '.log')}")
+
+    def wait_for_recorder(self) -> None:
+        """Spin until the bag recorder reports a matched publisher on every topic of :data:`SIM_TOPICS`."""
+        began = time.monotonic()
+        while not all(self.record.counters.get(BAG_RECORDER, {}).get(f"publishers {topic}", 0) >= 1
+                      for topic in SIM_TOPICS):
+            self.spin()
+            if time.monotonic() - began > STALL_TIMEOUT_S:
+                raise FuzzyQError(f"the bag recorder did not match the sim's publishers within {STALL_TIMEOUT_S:.0f} "
+                                  f"s; see {self.out / (BAG_RECORDER + '.log')}")
 
     def event(self, node: str, code: int, action: str) -> None:
         """Report a supervision event on stderr and keep it."""
@@ -288,7 +312,8 @@ class Supervisor:
             overrides["max_seconds"] = max(1e-3, float(learner["max_seconds"]) - self.record.seconds)
         if "episode_subscribers" in learner:
             running = "monitor_node" in self.parameters and "monitor_node" not in self.abandoned
-            overrides["episode_subscribers"] = min(int(learner["episode_subscribers"]), 1 + int(running))
+            overrides["episode_subscribers"] = min(int(learner["episode_subscribers"]),
+                                                   1 + int(running) + self.recorders)
         return overrides
 
     def finish_repairs(self) -> None:
@@ -310,19 +335,23 @@ class Supervisor:
 
 def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
               progress: Callable[[RunRecord], None] | None = None, *, pin: bool = True, restarts: int = 0,
-              record: RunRecord | None = None) -> tuple[RunRecord, float]:
+              record: RunRecord | None = None, bag: Path | None = None) -> tuple[RunRecord, float]:
     """Run the graph until the learner reports its budget and the counters settle; returns the record and the
     wall time (s). ``pin``: the node processes are placed by
     :func:`fuzzy_q_ros.orchestration.launcher.lockstep_placement`
     (sim and learner on one CPU, all under SCHED_BATCH: :class:`fuzzy_q_ros.orchestration.launcher.Graph`), else by
     the OS. ``restarts``: how many times a dead sim or learner may be restarted (:class:`Supervisor`; the monitor is
-    always restarted). ``record``: filled in as the run goes (pass one to keep what was seen when this raises). A
-    node that dies beyond that, or a graph that makes no progress for :data:`STALL_TIMEOUT_S`, raises."""
-    parameters = _learner_waits_for_readers(parameters)
+    always restarted). ``record``: filled in as the run goes (pass one to keep what was seen when this raises).
+    ``bag``: record the run's topics into this new bag directory (module docstring). A node that dies beyond that, or
+    a graph that makes no progress for :data:`STALL_TIMEOUT_S`, raises."""
+    recorders = [BAG_RECORDER] if bag is not None else []
+    parameters = _learner_waits_for_readers(parameters, len(recorders))
     specs = [NodeSpec.of(name, **overrides) for name, overrides in parameters.items()]
+    if bag is not None:
+        specs.append(NodeSpec(BAG_RECORDER, BAG_RECORDER_MODULE, arguments=("--output", str(bag))))
     record = record if record is not None else RunRecord()
-    record.placement = lockstep_placement(parameters) if pin else {}
-    names = frozenset(parameters)
+    record.placement = lockstep_placement([*parameters, *recorders]) if pin else {}
+    names = frozenset([*parameters, *recorders])
     with private_node("fuzzy_q_train") as (lease, node, executor):
         began = time.monotonic()
 
@@ -342,12 +371,15 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
         node.create_subscription(DiagnosticArray, cv.EPISODE_TOPIC, on_episode, cv.STATE_QOS)
         node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, on_diagnostics, cv.DIAGNOSTICS_QOS)
         graph = Graph(specs, out, {**lease.env(), "PYTHONUNBUFFERED": "1"}, record.placement)
-        supervisor = Supervisor(graph, record, executor, out, parameters=parameters, restarts=restarts)
+        supervisor = Supervisor(graph, record, executor, out, parameters=parameters, restarts=restarts,
+                                recorders=len(recorders))
         shown = began
         try:
-            order = [name for name in START_ORDER if name in parameters]
+            order = [*recorders, *(name for name in START_ORDER if name in parameters)]
             for name in order[:-1]:
                 supervisor.start(name)
+            if recorders:
+                supervisor.wait_for_recorder()
             graph.start(order[-1:])
             while not record.done():
                 supervisor.spin()
@@ -369,10 +401,11 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
         return record, seconds
 
 
-def _learner_waits_for_readers(parameters: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
-    """The nodes' overrides with the learner's ``episode_subscribers`` set to this process and the monitor (when it
-    runs), unless the caller set it: the first command waits until both read ``/fuzzy_q/episode``, so neither
-    misses the first episodes while discovery completes."""
-    readers = 1 + int("monitor_node" in parameters)
+def _learner_waits_for_readers(parameters: Mapping[str, Mapping[str, Any]],
+                               recorders: int = 0) -> dict[str, dict[str, Any]]:
+    """The nodes' overrides with the learner's ``episode_subscribers`` set to this process, the monitor (when it
+    runs) and the ``recorders``, unless the caller set it: the first command waits until all of them read
+    ``/fuzzy_q/episode``, so none misses the first episodes while discovery completes."""
+    readers = 1 + int("monitor_node" in parameters) + recorders
     return {name: ({"episode_subscribers": readers, **overrides} if name == "learner_node" else dict(overrides))
             for name, overrides in parameters.items()}

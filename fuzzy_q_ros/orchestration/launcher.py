@@ -152,12 +152,14 @@ def format_parameter(value: ParameterValue) -> str:
 
 @dataclass(frozen=True)
 class NodeSpec:
-    """One node process: its name (a key of :data:`NODE_MODULES` or any module), its config file and overrides."""
+    """One node process: its name (a key of :data:`NODE_MODULES` or any module), its config file and overrides, and
+    the module's own ``arguments`` (before the ROS arguments)."""
 
     name: str
     module: str
     params_file: Path | None = None
     overrides: Mapping[str, ParameterValue] = field(default_factory=dict)
+    arguments: tuple[str, ...] = ()
 
     @classmethod
     def of(cls, name: str, **overrides: ParameterValue) -> NodeSpec:
@@ -170,8 +172,8 @@ class NodeSpec:
         return cls(name, NODE_MODULES[name], params, dict(overrides))
 
     def command(self) -> list[str]:
-        """The child's argv: ``python -P -m module --ros-args [--params-file F] [-p name:=value ...]``."""
-        argv = [*interpreter_prefix(self.module), "--ros-args"]
+        """The child's argv: ``python -P -m module [arguments] --ros-args [--params-file F] [-p name:=value ...]``."""
+        argv = [*interpreter_prefix(self.module), *self.arguments, "--ros-args"]
         if self.params_file is not None:
             argv += ["--params-file", str(self.params_file)]
         for name, value in self.overrides.items():
@@ -314,7 +316,7 @@ class Graph:
         child.log.close()
         self.children.remove(child)
         spec = child.spec
-        spec = NodeSpec(spec.name, spec.module, spec.params_file, {**spec.overrides, **overrides})
+        spec = NodeSpec(spec.name, spec.module, spec.params_file, {**spec.overrides, **overrides}, spec.arguments)
         self.specs = [spec if s.name == name else s for s in self.specs]
         with child.log_path.open("ab") as log:
             log.write(f"\n--- restarted after {describe_exit(child.process.returncode)} ---\n".encode())

@@ -65,3 +65,20 @@ DIAGNOSTICS_QOS = reliable_qos(10, DurabilityPolicy.VOLATILE)
 
 RESET_QOS = reliable_qos(10, DurabilityPolicy.VOLATILE)
 """/fuzzy_q/reset: episode requests to the realtime sim; a request is for now, not for a sim that joins later."""
+
+TRAINING_TOPICS: dict[str, tuple[str, QoSProfile]] = {
+    SCAN_TOPIC: ("sensor_msgs/msg/LaserScan", STATE_QOS),
+    GOAL_TOPIC: ("sensor_msgs/msg/LaserScan", STATE_QOS),
+    STEP_TOPIC: ("diagnostic_msgs/msg/DiagnosticArray", STATE_QOS),
+    CMD_VEL_TOPIC: ("geometry_msgs/msg/TwistStamped", COMMAND_QOS),
+    POSE_TOPIC: ("geometry_msgs/msg/PoseStamped", STATE_QOS),
+    SCAN_SAMPLED_TOPIC: ("sensor_msgs/msg/LaserScan", STATE_QOS),
+    ARENA_TOPIC: ("visualization_msgs/msg/MarkerArray", ARENA_QOS),
+    EPISODE_TOPIC: ("diagnostic_msgs/msg/DiagnosticArray", STATE_QOS),
+    SINGULAR_VALUES_TOPIC: ("std_msgs/msg/Float64MultiArray", STATE_QOS),
+    REDUCTION_TOPIC: ("diagnostic_msgs/msg/DiagnosticArray", STATE_QOS),
+    DIAGNOSTICS_TOPIC: ("diagnostic_msgs/msg/DiagnosticArray", DIAGNOSTICS_QOS),
+}
+"""Every topic of the training graph with its type and the QoS its publishers offer: what ``fuzzy_q train --bag``
+records. ``/clock`` is left out: the sim publishes it only while it has a subscriber (an extra message per step), and
+its stamps are those of ``/scan``."""

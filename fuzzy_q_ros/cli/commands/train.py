@@ -5,7 +5,8 @@ from its options, shows a progress line, writes ``summary.json`` (the sim's step
 transition counter must agree exactly: ``transitions_match``; ``episodes_missed_by_cli`` counts the learner's episodes
 this process did not receive) and evaluates the checkpoint greedily on unseen seeds.
 
-``--out DIR`` receives ``checkpoint.npz``, ``fuzzy_q.rrd``, ``summary.json`` and one log per node.
+``--out DIR`` receives ``checkpoint.npz``, ``fuzzy_q.rrd``, ``summary.json`` and one log per node; with ``--bag``
+also ``bag/``, a rosbag2 bag (MCAP) of the run's topics (:func:`fuzzy_q_ros.orchestration.graph_run.run_graph`).
 
 Every exit writes ``summary.json`` with a ``status``: ``complete`` (exit code 0), ``failed`` (a node died beyond
 ``--restarts``, the graph stalled, bad input: exit code 2), ``interrupted`` (SIGINT, 130) or ``terminated`` (SIGTERM,
@@ -43,6 +44,7 @@ from fuzzy_q_ros.navigation.defaults import (
     REDUCED_STEP_SIZE,
     ROBOT_NAMES,
     RULE_BASES,
+    RUN_BAG,
     RUN_CHECKPOINT,
     RUN_RECORDING,
     RUN_SUMMARY,
@@ -149,6 +151,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="let the OS place the node processes (default: sim_node and learner_node share one CPU, "
                              "the monitor gets the others, all under SCHED_BATCH; see "
                              "fuzzy_q_ros.orchestration.launcher.lockstep_placement)")
+    parser.add_argument("--bag", action="store_true",
+                        help="also record the run's topics into DIR/bag, a rosbag2 bag with MCAP storage (a recorder "
+                             "process off the lockstep pair's CPU takes the messages serialized)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
 
 
@@ -253,7 +258,8 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
             "episodes": args.episodes, "steps": steps, "seed": args.seed, "robot": args.robot, "layout": args.layout,
             "obstacles": args.obstacles, "rule_base": args.rule_base, "design": args.design,
             "resume": str(args.resume) if args.resume else None, "live_viewer": bool(args.live_viewer),
-            "restarts": args.restarts, "checkpoint_seconds": args.checkpoint_seconds, "node_overrides": parameters,
+            "restarts": args.restarts, "checkpoint_seconds": args.checkpoint_seconds, "bag": bool(args.bag),
+            "node_overrides": parameters,
         },
         "seeds": {"train": args.seed, "eval_first": EVAL_SEED, "eval_episodes": args.eval_episodes},
         "totals": {
@@ -279,7 +285,8 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
         "ignored_messages": dict(record.ignored),
         "files": {"checkpoint": RUN_CHECKPOINT, "recording": RUN_RECORDING,
                   "recordings": [Path(path).name for path in record.recordings if path],
-                  "logs": sorted(f"{name}.log" for name in parameters)},
+                  "bag": RUN_BAG if args.bag else None,
+                  "logs": sorted(f"{name}.log" for name in [*parameters, *(["bag_recorder"] if args.bag else [])])},
     }
     if not math.isfinite(summary["decision_latency_ms_p50"]):
         summary["decision_latency_ms_p50"] = summary["decision_latency_ms_p99"] = None
@@ -296,6 +303,15 @@ def final_eval(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any] | N
     world, _ = robot_settings(args.robot)
     return evaluate(load_learner(checkpoint), args.eval_episodes, layout=args.layout, obstacles=args.obstacles,
                     world=world).to_dict()
+
+
+def bag_summary(bag: Path | None) -> dict[str, Any] | None:
+    """``fuzzy_q bag info --json`` of the run's bag, once the recorder has closed it (else ``None``)."""
+    if bag is None or not (bag / "metadata.yaml").is_file():
+        return None
+    from fuzzy_q_ros.nodes.bag_recorder import summary
+
+    return summary(bag).to_dict()
 
 
 def _stop(signum: int, _frame: object) -> None:
@@ -316,6 +332,9 @@ def run(args: argparse.Namespace) -> int:
     out = out.resolve()
     if args.resume is not None:
         args.resume = args.resume.resolve()
+    bag = out / RUN_BAG if args.bag else None
+    if bag is not None and bag.exists():
+        raise FuzzyQError(f"--bag: {bag} exists already; a bag is written into a new directory (another --out)")
     from fuzzy_q_ros.orchestration.graph_run import RunRecord, run_graph
 
     record = RunRecord()
@@ -330,7 +349,8 @@ def run(args: argparse.Namespace) -> int:
                 print(f"fuzzy_q train: live viewer at http://{args.bind}:9090 (monitor_node's web_viewer_port)",
                       file=sys.stderr)
             try:
-                run_graph(out, parameters, progress, pin=not args.no_pin, restarts=args.restarts, record=record)
+                run_graph(out, parameters, progress, pin=not args.no_pin, restarts=args.restarts, record=record,
+                          bag=bag)
                 record.status = "complete"
             except Stopped as stopped:
                 record.status, record.error = SIGNAL_STATUS[stopped.signum], str(stopped)
@@ -343,6 +363,7 @@ def run(args: argparse.Namespace) -> int:
             finally:
                 progress.close()
             summary = summarise(args, parameters, record, record.seconds, steps)
+            summary["bag"] = bag_summary(bag)
             summary["eval"] = None
             _write_summary(out, summary)
             summary["eval"] = final_eval(args, out / RUN_CHECKPOINT) if record.status == "complete" else None
