@@ -50,6 +50,15 @@ def random_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return save_learner(tmp_path_factory.mktemp("policy") / "random.npz", learner)
 
 
+@pytest.fixture(scope="module")
+def random_diff_drive_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The same random rule base recorded as trained for the diff_drive robot."""
+    learner = FuzzyQLearner(StateDesign().rule_base(), FQLConfig(seed=3))
+    learner.value_function.q[...] = np.random.default_rng(3).normal(size=learner.value_function.q.shape)
+    return save_learner(tmp_path_factory.mktemp("policy") / "random_diff_drive.npz", learner,
+                        task={"robot": "diff_drive"})
+
+
 class Robot:
     """The test's side of the standard topics: publishes scan, odometry, goal and clock; records commands,
     goal statuses and diagnostics."""
@@ -197,20 +206,23 @@ class Lidar(NamedTuple):
 @pytest.mark.parametrize("lidar", [Lidar(90, 2 * math.pi, False, False), Lidar(360, 2 * math.pi, True, True),
                                    Lidar(720, 2 * math.pi, False, True), Lidar(270, 1.5 * math.pi, False, False)],
                          ids=["90", "360-clockwise-stamped", "720-stamped", "270-of-270deg"])
-def test_any_lidar_drives_the_policy(random_checkpoint: Path, ros_context: object, lidar: Lidar) -> None:
+def test_any_lidar_drives_the_policy(random_checkpoint: Path, random_diff_drive_checkpoint: Path,
+                                    ros_context: object, lidar: Lidar) -> None:
     """Lidars of 90, 360 (clockwise) and 720 beams, and 270 beams over 270°: each command is the in-process
     DrivingPolicy's on the same decoded scan (sectors by angle; the blind rear sector at unseen_clearance), with
-    REP 117 values in the scan (+inf no return, NaN) and TwistStamped for two of them."""
+    REP 117 values in the scan (+inf no return, NaN) and TwistStamped (a diff_drive checkpoint) for two of them."""
     beams, field_of_view, clockwise, stamped = lidar
+    drive = "diff_drive" if stamped else "omni"
+    checkpoint = random_diff_drive_checkpoint if stamped else random_checkpoint
     robot = Robot(ros_context, stamped=stamped)
-    node = policy_node(ros_context, checkpoint=str(random_checkpoint), trigger="scan", stamped=stamped,
-                       max_linear_speed=0.22, max_angular_speed=2.84, drive="diff_drive" if stamped else "omni",
-                       robot_radius=0.105)
+    node = policy_node(ros_context, checkpoint=str(checkpoint), trigger="scan", stamped=stamped,
+                       max_linear_speed=0.22, max_angular_speed=2.84, drive=drive, robot_radius=0.105)
     robot.executor.add_node(node)
-    settings = DriveSettings(checkpoint=str(random_checkpoint), trigger="scan", stamped=stamped, max_linear_speed=0.22,
-                             max_angular_speed=2.84, drive="diff_drive" if stamped else "omni")
-    reference = DrivingPolicy(settings, StateDesign(robot_radius=0.105, max_speed=0.22),
-                              learner=load_learner(random_checkpoint))
+    settings = DriveSettings(checkpoint=str(checkpoint), trigger="scan", stamped=stamped, max_linear_speed=0.22,
+                             max_angular_speed=2.84, drive=drive)
+    reference = DrivingPolicy(settings, StateDesign(robot_radius=0.105, max_speed=0.22, robot=drive,
+                                                    max_yaw_rate=2.84, control_period=settings.control_period),
+                              learner=load_learner(checkpoint))
     angle_min, increment = geometry(beams, field_of_view, clockwise)
     rng = np.random.default_rng(beams)
     try:

@@ -236,3 +236,30 @@ def test_realtime_mode_steps_on_its_timer_holding_the_command_and_resets(ros_con
     finally:
         probe.close()
         node.destroy_node()
+
+
+def test_the_diff_drive_preset_scans_360_beams_from_range_min_and_steps_a_unicycle(ros_context: object) -> None:
+    """``robot: diff_drive`` with its preset: /scan has 360 beams with range_min 0.12 m and range_max 3.5 m; a
+    command (0.5, 0.3, 1.0) drives the unicycle at 0.22 m/s (clipped), drops the sideways 0.3 (counted clamped) and
+    turns 1 rad/s for 0.5 s along the arc."""
+    from sim_node.world_config import ROBOT_PRESETS
+
+    overrides = [Parameter(name, value=value) for name, value in ROBOT_PRESETS["diff_drive"].items()]
+    node = SimNode(context=ros_context, parameter_overrides=[*overrides, Parameter("layout", value="empty")])
+    probe = Probe(ros_context)
+    try:
+        assert node.config.robot == "diff_drive" and node.config.num_rays == 360
+        probe.wait(lambda: probe.messages["scan"], "the first scan")
+        scan = cv.decode_scan(probe.messages["scan"][0], expected_beams=360)
+        assert (scan.range_min, scan.range_max) == pytest.approx((0.12, 3.5))
+        assert scan.ranges.min() >= scan.range_min
+        (x0, y0), yaw0 = node.world.position, node.world.yaw
+        node.on_command(cv.serialize_command((0.5, 0.3, 1.0), 0))
+        assert node.counters["steps"] == 1 and node.counters["clamped"] == 1
+        chord = 0.22 * 0.5 * math.sin(0.25) / 0.25
+        assert node.world.position == pytest.approx((x0 + chord * math.cos(yaw0 + 0.25),
+                                                     y0 + chord * math.sin(yaw0 + 0.25)), abs=1e-9)
+        assert math.remainder(node.world.yaw - yaw0 - 0.5, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+    finally:
+        probe.close()
+        node.destroy_node()

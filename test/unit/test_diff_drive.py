@@ -5,6 +5,7 @@ minimum range (REP 117), the preset and its validation, and the state design's t
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -200,3 +201,24 @@ def test_diff_drive_memory_is_its_own_heading_relative_to_the_goal(bearing: floa
     expected = math.remainder(-bearing, 2 * math.pi)
     for state in (first, second):
         assert state[-1] == pytest.approx(expected if expected < math.pi else -math.pi, abs=1e-12)
+
+
+def test_a_checkpoint_records_its_robot_and_another_robot_refuses_it(tmp_path: Path) -> None:
+    from fuzzy_q_ros.core.checkpoint import save_learner
+    from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
+    from fuzzy_q_ros.navigation.driving import DriveSettings, DrivingPolicy
+    from fuzzy_q_ros.navigation.evaluation import checkpoint_robot, design_of
+
+    world, design = robot_settings("diff_drive")
+    learner = FuzzyQLearner(design.rule_base(), FQLConfig())
+    trained = save_learner(tmp_path / "diff.npz", learner, task={"robot": "diff_drive"})
+    untagged = save_learner(tmp_path / "omni.npz", learner)
+    assert (checkpoint_robot(trained), checkpoint_robot(untagged)) == ("diff_drive", "omni")
+    assert design_of(learner.value_function, world=world) == design
+    omni = DriveSettings(checkpoint=str(trained))
+    with pytest.raises(FuzzyQError, match="trained for the diff_drive robot, not omni"):
+        DrivingPolicy(omni, StateDesign(**{**design.__dict__, "robot": "omni"}))
+    with pytest.raises(FuzzyQError, match="trained for the omni robot, not diff_drive"):
+        DrivingPolicy(DriveSettings(checkpoint=str(untagged), drive="diff_drive"), design)
+    with pytest.raises(FuzzyQError, match="drive is 'omni' but the state design's robot is 'diff_drive'"):
+        DrivingPolicy(omni, design)
