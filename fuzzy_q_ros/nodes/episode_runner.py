@@ -5,8 +5,9 @@ For each seed ``first_seed, first_seed + 1, …`` (``episodes`` of them) the run
 ``/fuzzy_q/reset`` (``std_msgs/UInt64``), reads its goal from the episode's ``/fuzzy_q/arena`` (the sim's world frame
 is its odometry frame), places it on ``/goal_pose`` (``geometry_msgs/PoseStamped`` in ``odom_frame``) and watches
 the sim's ``/fuzzy_q/step`` statuses until the episode's terminal one: ``goal`` (success), ``collision`` or
-``timeout``. The episode of a request is the first ``reset`` status stamped later than every status seen before the
-request, and its arena is the one with the same stamp; statuses of other episodes are counted and ignored. These are
+``timeout``. The episode of a request is the first ``reset`` status after it that is stamped later than every status
+seen before (the sim's stamps only grow), and its arena is the one with the same stamp; statuses of other episodes
+are counted and ignored. These are
 the episodes :func:`fuzzy_q_ros.navigation.evaluation.evaluate` plays in process on the same seeds, so the two
 success rates compare the driver on DDS with the lockstep evaluation of the same checkpoint.
 
@@ -123,9 +124,7 @@ class EpisodeRunner(Node):
         self.outcomes: list[EpisodeOutcome] = []
         self.phase = PHASES[0]
         self._newest_ns = -1
-        """Newest stamp among the statuses received."""
-        self._floor_ns = -1
-        """Newest status stamp seen before the current request: the episode's reset is stamped later."""
+        """Newest stamp among the statuses received: the requested episode's reset is stamped later."""
         self._episode: int | None = None
         self._reset_ns: int | None = None
         self._goals: dict[int, tuple[float, float]] = {}
@@ -169,7 +168,7 @@ class EpisodeRunner(Node):
 
     def request(self) -> None:
         """Ask the sim for the episode of the current seed."""
-        self._floor_ns, self._episode, self._reset_ns = self._newest_ns, None, None
+        self._episode, self._reset_ns = None, None
         self.phase = "resetting"
         self._progress = time.monotonic()
         self._reset_pub.publish(cv.encode_reset(self.seed))
@@ -193,9 +192,10 @@ class EpisodeRunner(Node):
         except FuzzyQError as error:
             self.reject(cv.STEP_TOPIC, error)
             return
+        newest = status.stamp_ns > self._newest_ns
         self._newest_ns = max(self._newest_ns, status.stamp_ns)
         if self.phase == "resetting" and self._episode is None:
-            if status.outcome == "reset" and status.stamp_ns > self._floor_ns:
+            if status.outcome == "reset" and newest:
                 self._episode, self._reset_ns = status.episode, status.stamp_ns
                 self._progress = time.monotonic()
                 self.place_goal()
