@@ -131,8 +131,10 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "discount": "γ of eq. 7, in [0, 1]",
         "step_size": "α of eq. 7 (its initial value under the visits schedule), in (0, 1]",
         "step_size_schedule": ("constant: α everywhere; visits: α / (1 + n)^exponent per rule-action, n its summed "
-                               "firing strength. Learning in the reduced form needs constant"),
-        "step_size_exponent": "decay exponent of the visits schedule, in (0, 1]",
+                               "firing strength; steps: α / (1 + t / step_size_horizon)^exponent at learning step "
+                               "t. Learning in the reduced form needs constant or steps"),
+        "step_size_exponent": "decay exponent of the visits and steps schedules, in (0, 1]",
+        "step_size_horizon": "learning steps over which the steps schedule's α falls to α / 2^exponent, ≥ 1",
         "exploration": "epsilon (ε-greedy, linear ε schedule) or boltzmann (softmax of Q̃ / temperature)",
         "epsilon_start": "ε at global step 0",
         "epsilon_end": "ε after epsilon_decay_steps steps and from then on",
@@ -192,7 +194,8 @@ RANGES: dict[str, dict[str, Range]] = {
         "max_parameters": Range(0, COUNT_MAX), "refine_every_episodes": Range(0, COUNT_MAX), "sectors": Range(1, 64),
         "actions": Range(1, 4096), "robot_radius": _LENGTH, "max_speed": Range(1e-3, 1e3), "discount": _RATIO,
         "max_yaw_rate": Range(1e-3, 1e3), "control_period": Range(1e-4, 60.0),
-        "step_size": _RATIO, "step_size_exponent": Range(0.0, 10.0), "epsilon_start": _RATIO, "epsilon_end": _RATIO,
+        "step_size": _RATIO, "step_size_exponent": Range(0.0, 10.0),
+        "step_size_horizon": Range(1, COUNT_MAX), "epsilon_start": _RATIO, "epsilon_end": _RATIO,
         "epsilon_decay_steps": Range(0, COUNT_MAX), "temperature": Range(0.0, 1e12), "trace_decay": _RATIO,
         "trace_cutoff": _RATIO, "seed": Range(0, INT64_MAX),
     },

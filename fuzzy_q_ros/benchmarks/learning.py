@@ -22,6 +22,10 @@ Protocol, per seed ``s`` (one process per seed, two at a time):
   bearing and distance) with the same budget; the env's continuous action is wrapped into 16 robot-frame headings
   at full speed (DQN needs a discrete action space). Torch on one thread.
 
+The second half, learning in the reduced form from the first step on the default and the dense design beside the
+default full learner (``success_reduced_scratch``, ``dense_*``, …), is :mod:`fuzzy_q_ros.benchmarks._compressed`;
+its checkpoints go to ``--out DIR/checkpoints/`` (a temporary directory without ``--out``).
+
 Success rates: ``success_*`` metrics are the **greedy** success on :data:`EVAL_EPISODES` evaluation worlds of seeds
 ``EVAL_SEED + i`` (:func:`fuzzy_q_ros.navigation.evaluation.evaluate`), unseen in training (training episode seeds are
 63-bit
@@ -48,7 +52,19 @@ NAME = "learning"
 TARGETS = {
     "adaptive_minus_full_points": ">= -2",
     "params_ratio_full_over_adaptive": ">= 10",
+    "scratch_minus_full_points": ">= -1",
+    "step_ratio_reduced_scratch_over_full": "<= 2",
+    "dense_full_equivalent_params": ">= 1e10",
+    "dense_peak_rss_mb": "<= 2048",
+    "dense_step_us": "<= 1000",
+    "dense_success_random6": ">= 0.95",
+    "dense_success_cluttered": ">= 0.90",
+    "dense_success_obstacles10": ">= 0.90",
 }
+WRITES_CHECKPOINTS = True
+"""`fuzzy_q bench` passes the output directory: the compressed-learning runs leave their checkpoints there."""
+TAKES_DESIGN = True
+"""``--design NAME`` restricts the compressed-learning runs to that design (beside the default full learner)."""
 SEEDS = (0, 1, 2)
 FIXED_RANKS = (2,) * 8 + (2, 2, 16)
 """Reduced fixed-rank learner, and the rank-adaptive one's start: rank 2 per sector and for distance and memory, the
@@ -204,7 +220,19 @@ def _job(kind: str, seed: int, settings: dict) -> tuple[str, int, dict]:
     return kind, seed, (fuzzy_runs if kind == "fuzzy" else _dqn_run)(seed, settings)
 
 
-def run(quick: bool) -> dict:
+def run(quick: bool, out: Path, design: str | None = None) -> dict:
+    """Both halves (module docstring): the 60k-step comparison, then compressed learning from scratch
+    (``design``: only that design's runs)."""
+    from fuzzy_q_ros.benchmarks import _compressed
+
+    first = _reduced_after_full(quick)
+    second = _compressed.run(quick, out, design)
+    return {"metrics": {**first["metrics"], **second["metrics"]},
+            "data": {**first["data"], "compressed": second["data"]}}
+
+
+def _reduced_after_full(quick: bool) -> dict:
+    """The first half: full, reduced after the full learner's first half, and DQN, 60k steps."""
     if importlib.util.find_spec("stable_baselines3") is None:
         raise FuzzyQError("bench learning needs the bench extra (SB3 and CPU torch 2.13): `make bench` installs it")
     settings = dict(QUICK if quick else FULL)

@@ -45,7 +45,7 @@ import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError, check_choice, check_number
 
-STEP_SIZE_SCHEDULES = ("constant", "visits")
+STEP_SIZE_SCHEDULES = ("constant", "visits", "steps")
 EXPLORATIONS = ("epsilon", "boltzmann")
 
 
@@ -117,9 +117,14 @@ class FQLConfig:
     step_size: float = 0.2
     """α of eq. 7 (its initial value under the ``visits`` schedule), in (0, 1]."""
     step_size_schedule: str = "constant"
-    """``constant``: α everywhere; ``visits``: α / (1 + n)^exponent per rule-action, n its summed firing strength."""
+    """``constant``: α everywhere; ``visits``: α / (1 + n)^exponent per rule-action, n its summed firing strength;
+    ``steps``: α / (1 + t / step_size_horizon)^exponent for every rule at learning step t (a schedule that needs no
+    per-rule counts, for learning in the reduced form)."""
     step_size_exponent: float = 0.6
-    """Decay exponent of the ``visits`` schedule, in (0, 1]; (0.5, 1] meets the Robbins-Monro conditions."""
+    """Decay exponent of the ``visits`` and ``steps`` schedules, in (0, 1]; (0.5, 1] meets the Robbins-Monro
+    conditions."""
+    step_size_horizon: int = 50_000
+    """Learning steps over which the ``steps`` schedule's α falls to α / 2^exponent, >= 1."""
     exploration: str = "epsilon"
     """``epsilon``: ε-greedy with the linear ε schedule below; ``boltzmann``: softmax of Q̃ / temperature."""
     epsilon_start: float = 0.3
@@ -144,6 +149,7 @@ class FQLConfig:
         check_number(field("step_size"), self.step_size, 0.0, 1.0, low_open=True)
         check_choice(field("step_size_schedule"), self.step_size_schedule, STEP_SIZE_SCHEDULES)
         check_number(field("step_size_exponent"), self.step_size_exponent, 0.0, 1.0, low_open=True)
+        check_number(field("step_size_horizon"), self.step_size_horizon, 1, integer=True)
         check_choice(field("exploration"), self.exploration, EXPLORATIONS)
         check_number(field("epsilon_start"), self.epsilon_start, 0.0, 1.0)
         check_number(field("epsilon_end"), self.epsilon_end, 0.0, 1.0)
@@ -155,8 +161,15 @@ class FQLConfig:
 
     @property
     def step(self) -> StepSize:
-        """The :class:`StepSize` this configuration describes."""
+        """The :class:`StepSize` this configuration describes (at learning step 0)."""
         return StepSize(self.step_size, self.step_size_exponent if self.step_size_schedule == "visits" else 0.0)
+
+    def step_at(self, global_step: int) -> StepSize:
+        """The :class:`StepSize` of learning step ``global_step``: :attr:`step`, decayed under ``steps``."""
+        if self.step_size_schedule != "steps":
+            return self.step
+        decay = (1.0 + global_step / self.step_size_horizon) ** -self.step_size_exponent
+        return StepSize(self.step_size * decay, 0.0)
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a JSON-able dict."""
@@ -194,6 +207,7 @@ class FuzzyQLearner:
         self.episode = 0
         self.global_step = 0
         self._step = self.config.step
+        self._decaying = self.config.step_size_schedule == "steps"
         self._trace_factor = self.config.discount * self.config.trace_decay
         self._traces: list[list[Any]] = []
         self._version = object()
@@ -293,6 +307,8 @@ class FuzzyQLearner:
             target += self.config.discount * float(self._values(self._evaluation(next_state)).max())
         td_error = target - float(self._values(current)[action])
         self._version = object()
+        if self._decaying:
+            self._step = self.config.step_at(self.global_step)
         update_and_visit = getattr(vf, "td_update_and_visit", None)
         if self._trace_factor:
             self._traces.append([firing, action, 1.0])

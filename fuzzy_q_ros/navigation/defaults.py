@@ -32,9 +32,6 @@ rear sectors 3-5 at rank 2, goal distance 3 (its set at 0 m never fires: the goa
 action 6 (about 20x fewer stored parameters; docs/decisions)."""
 GROWTH_THRESHOLD = 0.25
 """‖R_n‖_F (Q̃ units) that grows a mode's rank in rank-adaptive reduced learning."""
-REDUCED_STEP_SIZE = 0.2
-"""The constant α of ``fuzzy_q train --rule-base reduced|reduced_adaptive`` (learning in the reduced form keeps no
-per-rule visit counts, so the ``visits`` schedule is not available; the learning bench uses the same α)."""
 ADAPTIVE_MAX_PARAMETERS = 500_000
 """The stored-size budget of rank growth of ``fuzzy_q train --rule-base reduced_adaptive`` (4 MB as float64): about
 5x what learning from scratch starts with at :data:`DEFAULT_RANKS` (105,363 parameters on either named design), a

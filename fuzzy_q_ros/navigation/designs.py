@@ -20,14 +20,14 @@ import numpy as np
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError, check_choice
-from fuzzy_q_ros.navigation.defaults import DEFAULT_RANKS, REDUCED_STEP_SIZE, learner_config
+from fuzzy_q_ros.navigation.defaults import DEFAULT_RANKS, learner_config
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.reduced.learning import ReducedValueFunction
 
 DESIGNS: dict[str, StateDesign] = {
     "default": StateDesign(),
     "dense": StateDesign(
-        clearance_centres=(0.0, 0.1, 0.2, 0.4, 0.7, 1.1, 1.6),
+        clearance_centres=(0.0, 0.1, 0.2, 0.4, 0.7, 1.0, 1.5),
         distance_centres=(0.0, 0.3, 0.6, 1.0, 1.5, 2.2, 3.0),
         memory_centres=tuple(float(c) for c in np.linspace(-math.pi, math.pi, 9)),
         actions=32,
@@ -67,16 +67,32 @@ class ScratchRecipe:
     residual_sketch: int
     """Width p of the residual sketches (0 with fixed ranks)."""
     step_size: float
-    """The constant α of eq. 7."""
+    """α of eq. 7 at the first step."""
+    step_size_schedule: str
+    """``constant`` or ``steps`` (:class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig`)."""
+    step_size_exponent: float
+    """Decay exponent of the ``steps`` schedule."""
+    step_size_horizon: int
+    """Horizon of the ``steps`` schedule (learning steps)."""
     steps: int
     """The training budget of the learning bench for this design."""
+    coarse: str | None = None
+    """A coarser named design whose function class the bases start from
+    (:func:`~fuzzy_q_ros.reduced.learning.embedded_basis`), or None for polynomials on this design's centres."""
+
+    def step_size_parameters(self) -> dict[str, object]:
+        """The step-size fields of :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig` this recipe sets."""
+        return {"step_size": self.step_size, "step_size_schedule": self.step_size_schedule,
+                "step_size_exponent": self.step_size_exponent, "step_size_horizon": self.step_size_horizon}
 
 
 RECIPES: dict[str, ScratchRecipe] = {
     "default": ScratchRecipe(ranks=DEFAULT_RANKS, growth_threshold=None, max_parameters=None, residual_sketch=0,
-                             step_size=REDUCED_STEP_SIZE, steps=300_000),
-    "dense": ScratchRecipe(ranks=(*DEFAULT_RANKS[:-1], 8), growth_threshold=None, max_parameters=None,
-                           residual_sketch=0, step_size=REDUCED_STEP_SIZE, steps=600_000),
+                             step_size=0.3, step_size_schedule="steps", step_size_exponent=0.5,
+                             step_size_horizon=50_000, steps=300_000),
+    "dense": ScratchRecipe(ranks=DEFAULT_RANKS, growth_threshold=None, max_parameters=None, residual_sketch=0,
+                           step_size=0.3, step_size_schedule="steps", step_size_exponent=0.5,
+                           step_size_horizon=50_000, steps=600_000),
 }
 """The recipe of each named design."""
 
@@ -89,9 +105,13 @@ def scratch_learner(name: str, steps: int, seed: int, recipe: ScratchRecipe | No
     design, recipe = design_named(name), recipe or RECIPES[name]
     partitions, actions = design.partitions(), RuspiniPartition(design.action_angles)
     growing = recipe.growth_threshold is not None
+    coarse = None
+    if recipe.coarse is not None:
+        within = design_named(recipe.coarse)
+        coarse = [*within.partitions(), RuspiniPartition(within.action_angles)]
     value_function = ReducedValueFunction.from_scratch(
         partitions, actions, recipe.ranks, growth_threshold=recipe.growth_threshold,
-        max_parameters=recipe.max_parameters, track_residuals=growing, residual_sketch=recipe.residual_sketch)
-    config: FQLConfig = learner_config(steps, seed, step_size=recipe.step_size, step_size_schedule="constant",
-                                       **overrides)
+        max_parameters=recipe.max_parameters, track_residuals=growing, residual_sketch=recipe.residual_sketch,
+        coarse=coarse)
+    config: FQLConfig = learner_config(steps, seed, **{**recipe.step_size_parameters(), **overrides})
     return FuzzyQLearner(value_function, config)

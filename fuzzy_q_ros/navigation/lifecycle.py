@@ -426,10 +426,11 @@ class RuleBaseLifecycle:
 
 
 def _require_constant(config: FQLConfig) -> None:
-    """FuzzyQError unless ``config`` has the constant step size that learning in a reduced form needs."""
-    if config.step_size_schedule != "constant":
-        raise FuzzyQError("step_size_schedule must be 'constant' to learn on the reduced rule base (the visits "
-                          "schedule needs full-size visit counts)")
+    """FuzzyQError unless ``config`` has a step size without per-rule counts (``constant`` or ``steps``), which
+    learning in a reduced form needs."""
+    if config.step_size_schedule == "visits":
+        raise FuzzyQError("step_size_schedule must be 'constant' or 'steps' to learn on the reduced rule base (the "
+                          "visits schedule needs full-size visit counts)")
 
 
 def _continue(learner: FuzzyQLearner, value_function: object) -> FuzzyQLearner:

@@ -311,8 +311,8 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         Then every mode whose ‖R_n‖_F exceeds the growth threshold grows by one (see the module docstring).
         """
         if step.exponent:
-            raise FuzzyQError("learning in the reduced form needs step_size_schedule='constant': per-rule visit "
-                              "counts would need a full-size tensor")
+            raise FuzzyQError("learning in the reduced form needs step_size_schedule 'constant' or 'steps': per-rule "
+                              "visit counts would need a full-size tensor")
         scale = step.alpha * td_error
         reduced = self.reduced_memberships(firing)
         action_row = self.bases[-1][action]

@@ -57,11 +57,14 @@ def test_rank_adaptive_learner_grows_ranks_in_the_navigation_world(fuzzy_quick):
 @pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
                     reason="the DQN baseline needs the bench extra (SB3 and CPU torch): `make bench` installs it")
 def test_quick_benchmark_reports_every_metric_finite(tmp_path):
-    result = learning.run(quick=True)
+    result = learning.run(quick=True, out=tmp_path)
     metrics = result["metrics"]
     for name in (*METRICS, *learning.TARGETS):
         assert math.isfinite(metrics[name]), name
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
+        "full-default-seed0.npz", "reduced_scratch-default-seed0.npz", "reduced_scratch-dense-seed0.npz"]
     runs = result["data"]["runs"]
+    assert set(result["data"]["compressed"]["runs"]) == {"full", "reduced_scratch", "dense"}
     for name in (*FUZZY, "dqn"):
         assert metrics[f"success_{name}"] == pytest.approx(
             sum(runs[name][str(seed)]["success"] for seed in learning.SEEDS) / len(learning.SEEDS)), name

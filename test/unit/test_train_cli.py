@@ -11,7 +11,7 @@ import pytest
 
 from fuzzy_q_ros.cli.commands.train import DESIGN_PARAMETERS, node_parameters
 from fuzzy_q_ros.cli.main import build_parser
-from fuzzy_q_ros.navigation.defaults import ADAPTIVE_MAX_PARAMETERS, REDUCED_STEP_SIZE
+from fuzzy_q_ros.navigation.defaults import ADAPTIVE_MAX_PARAMETERS
 from fuzzy_q_ros.navigation.designs import RECIPES, design_named
 from fuzzy_q_ros.navigation.lifecycle import learner_node_parameters
 
@@ -31,13 +31,14 @@ def test_a_named_design_sets_the_learner_nodes_design_parameters() -> None:
         "memory_centres": list(expected.memory_centres), "actions": 32}
     assert set(dense) <= set(learner_node_parameters()), "only declared parameters"
     assert dense["rule_base"] == "reduced_adaptive" and "reduce_after_steps" not in dense, "from scratch (0)"
-    assert dense["step_size_schedule"] == "constant" and dense["step_size"] == REDUCED_STEP_SIZE
+    assert {name: dense[name] for name in RECIPES["dense"].step_size_parameters()} == \
+        RECIPES["dense"].step_size_parameters(), "the recipe's step size, with no per-rule counts"
     assert dense["reduction_ranks"] == list(RECIPES["dense"].ranks), "the design's recipe"
     assert dense["growth_threshold"] == 0.01 and dense["max_parameters"] == ADAPTIVE_MAX_PARAMETERS
     default = learner()
     assert not set(DESIGN_PARAMETERS) & set(default), "without --design the node keeps its own design"
     assert "step_size_schedule" not in default and "max_parameters" not in default
-    assert learner("--rule-base", "reduced")["step_size_schedule"] == "constant"
+    assert learner("--rule-base", "reduced")["step_size_schedule"] == RECIPES["default"].step_size_schedule
 
 
 def fuzzy_q_train(*args: str | Path) -> subprocess.CompletedProcess:

@@ -1,13 +1,16 @@
-"""`fuzzy_q bench NAME|all [--quick] [--json] [--out DIR]`: run benchmarks, print JSON or a table, write results."""
+"""`fuzzy_q bench NAME|all [--quick] [--json] [--out DIR] [--design NAME]`: run benchmarks, print JSON or a table,
+write results."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 from pathlib import Path
 
 from fuzzy_q_ros.cli.jsonout import print_json, stdout_to_stderr
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.navigation.designs import DESIGN_NAMES
 
 NAME = "bench"
 HELP = "run a benchmark (or all) and report its metrics against their targets"
@@ -20,15 +23,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="directory for NAME.json and the PNG plots")
     parser.add_argument("--checkpoint", type=Path,
                         help="the checkpoint a benchmark that drives one uses (deploy) instead of training one")
+    parser.add_argument("--design", choices=DESIGN_NAMES,
+                        help="the state design of a benchmark that learns one (learning: only that design's "
+                             "compressed-learning runs, beside the default full learner; default: every design)")
 
 
-def run_one(module, quick: bool, checkpoint: Path | None = None) -> dict:
+def run_one(module, quick: bool, checkpoint: Path | None = None, design: str | None = None,
+            out: Path | None = None) -> dict:
     """Run one benchmark module and shape its result as the benchmark contract: ``name``, ``metrics``,
-    ``targets``, ``machine`` (docs/cli.md); ``checkpoint`` goes to a module that takes one (``TAKES_CHECKPOINT``)."""
+    ``targets``, ``machine`` (docs/cli.md). ``checkpoint`` goes to a module that takes one (``TAKES_CHECKPOINT``),
+    ``design`` to one that learns a design (``TAKES_DESIGN``), and a module that leaves trained checkpoints
+    (``WRITES_CHECKPOINTS``) writes them under ``out``, or a temporary directory removed afterwards."""
     from fuzzy_q_ros.benchmarks import machine
 
-    result = module.run(quick, checkpoint=checkpoint) if getattr(module, "TAKES_CHECKPOINT", False) else \
-        module.run(quick)
+    options: dict[str, object] = {}
+    if getattr(module, "TAKES_CHECKPOINT", False):
+        options["checkpoint"] = checkpoint
+    if getattr(module, "TAKES_DESIGN", False):
+        options["design"] = design
+    with tempfile.TemporaryDirectory(prefix="fuzzy_q_bench_") as scratch:
+        if getattr(module, "WRITES_CHECKPOINTS", False):
+            options["out"] = out if out is not None else Path(scratch)
+        result = module.run(quick, **options)
     return {
         "name": module.NAME,
         "metrics": result["metrics"],
@@ -74,10 +90,12 @@ def run(args: argparse.Namespace) -> int:
         if not args.checkpoint.is_file():
             raise FuzzyQError(f"--checkpoint: no checkpoint at {args.checkpoint}")
         args.checkpoint = args.checkpoint.resolve()
+    if args.design is not None and not any(getattr(module, "TAKES_DESIGN", False) for module in selected):
+        raise FuzzyQError(f"--design: benchmark {args.name} learns no design")
     results = []
     with stdout_to_stderr():
         for module in selected:
-            result = run_one(module, args.quick, args.checkpoint)
+            result = run_one(module, args.quick, args.checkpoint, args.design, args.out)
             results.append(result)
             if args.out is not None:
                 write(result, module, args.out)

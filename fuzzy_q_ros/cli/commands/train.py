@@ -41,7 +41,6 @@ from fuzzy_q_ros.navigation.defaults import (
     LAYOUTS,
     MAX_MINUTES,
     OBSTACLES,
-    REDUCED_STEP_SIZE,
     ROBOT_NAMES,
     RULE_BASES,
     RUN_BAG,
@@ -129,7 +128,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="learn on the full rule base, in the HOSVD-reduced form at fixed ranks, or "
                              "rank-adaptively in the reduced form from the first step (reduced_adaptive); the reduced "
                              "forms take the design's recipe (fuzzy_q_ros.navigation.designs.RECIPES): its ranks and "
-                             f"constant step size ({REDUCED_STEP_SIZE:g}) (default full)")
+                             "step-size schedule, which keeps no per-rule counts (default full)")
     parser.add_argument("--design", choices=DESIGN_NAMES,
                         help="named state design (fuzzy_q_ros.navigation.designs; default: the robot's own); "
                              "dense holds 1.16e10 consequents in full and learns only with reduced_adaptive")
@@ -200,7 +199,7 @@ def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> d
         learner.update(design_parameters(args.design))
     if args.rule_base != "full" and args.resume is None:
         recipe = RECIPES[args.design or DESIGN_NAMES[0]]
-        learner.update(step_size_schedule="constant", step_size=recipe.step_size, reduction_ranks=list(recipe.ranks))
+        learner.update(recipe.step_size_parameters(), reduction_ranks=list(recipe.ranks))
     if args.rule_base == "reduced_adaptive":
         learner.update(growth_threshold=float(args.growth_threshold), max_parameters=args.max_parameters)
     return {
