@@ -37,7 +37,7 @@ learner_node:
     # fuzzy Q-learning (FQLConfig)
     discount: 0.95
     step_size: 0.5
-    step_size_schedule: "visits"         # constant | visits (alpha / (1 + n)^exponent per rule-action) | steps (alpha / (1 + t / horizon)^exponent); reduced learning needs constant or steps
+    step_size_schedule: "visits"         # constant | visits (alpha / (1 + n)^exponent per rule-action) | steps (alpha / (1 + t / horizon)^exponent); reduced forms count visits in a rank-one model
     step_size_exponent: 0.6
     step_size_horizon: 50000
     exploration: "epsilon"               # epsilon | boltzmann

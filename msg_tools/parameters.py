@@ -132,7 +132,7 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "step_size": "α of eq. 7 (its initial value under the visits schedule), in (0, 1]",
         "step_size_schedule": ("constant: α everywhere; visits: α / (1 + n)^exponent per rule-action, n its summed "
                                "firing strength; steps: α / (1 + t / step_size_horizon)^exponent at learning step "
-                               "t. Learning in the reduced form needs constant or steps"),
+                               "t. In the reduced forms visits counts in a rank-one model of the counts"),
         "step_size_exponent": "decay exponent of the visits and steps schedules, in (0, 1]",
         "step_size_horizon": "learning steps over which the steps schedule's α falls to α / 2^exponent, ≥ 1",
         "exploration": "epsilon (ε-greedy, linear ε schedule) or boltzmann (softmax of Q̃ / temperature)",

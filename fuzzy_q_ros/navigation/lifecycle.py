@@ -67,6 +67,7 @@ from fuzzy_q_ros.navigation.evaluation import require_robot
 from fuzzy_q_ros.navigation.metrics import EpisodeStats
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.reduced.learning import ReducedValueFunction, choose_refinement
+from fuzzy_q_ros.reduced.visits import MarginalVisits
 from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
 
@@ -350,7 +351,6 @@ class RuleBaseLifecycle:
                 raise FuzzyQError(f"checkpoint_in: {settings.checkpoint_in} was trained with another state design "
                                   "(partitions differ from the sectors/centres/actions parameters)")
         elif scratch:
-            _require_constant(fql)
             return FuzzyQLearner(self._scratch(), fql)
         else:
             refuse_unholdable(full_consequents(self.design), f"rule_base {settings.rule_base!r}: the full rule base "
@@ -364,8 +364,6 @@ class RuleBaseLifecycle:
             return learner
         if isinstance(vf, RuleBase):
             vf = self._reduce(vf)
-        if settings.learning:
-            _require_constant(learner.config)
         if settings.rule_base == "reduced_adaptive" and settings.learning:
             if isinstance(learner.value_function, RuleBase) and learner.global_step < settings.reduce_after_steps:
                 return learner
@@ -376,15 +374,20 @@ class RuleBaseLifecycle:
 
     def _adaptive(self, vf: object) -> ReducedValueFunction:
         """The rank-adaptive reduced form of a full or reduced rule base (growth settings); a reduced-learning
-        checkpoint resumes with its own growth settings and residuals."""
+        checkpoint resumes with its own growth settings and residuals. From a full rule base the visit counts
+        carry over as their marginals (the rank-one model of the ``visits`` schedule)."""
         if isinstance(vf, ReducedValueFunction):
             return vf
+        counts = vf.visits if isinstance(vf, RuleBase) else None
         if isinstance(vf, RuleBase):
             vf = self._reduce(vf)
         try:
-            return ReducedValueFunction(vf.core, vf.bases, vf.partitions, vf.action_partition, **self._growth())
+            adaptive = ReducedValueFunction(vf.core, vf.bases, vf.partitions, vf.action_partition, **self._growth())
         except FuzzyQError as error:
             raise FuzzyQError(f"growth_threshold / max_ranks / max_parameters: {error}") from None
+        if counts is not None:
+            adaptive.visit_counts = MarginalVisits.of_counts(counts)
+        return adaptive
 
     def _scratch(self) -> ReducedValueFunction:
         """Q̃ = 0 in the reduced form at ``reduction_ranks`` with the growth settings, without the full tensor."""
@@ -423,14 +426,6 @@ class RuleBaseLifecycle:
         vf.refine(mode, [centre])
         self.counters["refinements"] += 1
         return Refined(mode, centre, vf.partitions[mode].size, vf.stored_parameters)
-
-
-def _require_constant(config: FQLConfig) -> None:
-    """FuzzyQError unless ``config`` has a step size without per-rule counts (``constant`` or ``steps``), which
-    learning in a reduced form needs."""
-    if config.step_size_schedule == "visits":
-        raise FuzzyQError("step_size_schedule must be 'constant' or 'steps' to learn on the reduced rule base (the "
-                          "visits schedule needs full-size visit counts)")
 
 
 def _continue(learner: FuzzyQLearner, value_function: object) -> FuzzyQLearner:

@@ -13,8 +13,10 @@ full learning, exactly. What the bases cannot represent is accumulated per mode 
 (:mod:`fuzzy_q_ros.reduced.residuals`).
 
 Bases that are not orthonormal (after Method 2 or the SN/NN transforms) are made orthonormal by a QR absorbed into
-the core on construction (same function). Step sizes: only the constant schedule; the ``visits`` schedule needs a
-visit count per rule, i.e. a full-size tensor, which is what the reduced form avoids (FuzzyQError).
+the core on construction (same function). Step sizes: every schedule. ``constant`` and ``steps`` need no counts;
+``visits`` takes its counts from a rank-one model of the count tensor (its per-mode marginals,
+:mod:`fuzzy_q_ros.reduced.visits`), since a count per rule would be a full-size tensor, and gives the whole update one
+step size (so at full ranks only the other two schedules learn exactly as the full rule base does).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.reduced.residuals import RankGrowth, ResidualTracking
 from fuzzy_q_ros.reduced.sketch import ResidualSketch, SketchedGrowth
+from fuzzy_q_ros.reduced.visits import MarginalVisits
 from fuzzy_q_ros.reduction.fast_adaption import orthonormalise
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
 from fuzzy_q_ros.reduction.refinement import plan_refinement, refine_consequents, refine_reduced
@@ -152,6 +155,7 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
                            for size, rank in zip(self.shape, self.ranks, strict=True)]
         self.version = 0
         self.updates = 0
+        self.visit_counts = MarginalVisits(self.shape)
         self.growths: list[RankGrowth] = []
         self._recent: list[tuple[object, ReducedFiring]] = []
         self._layout_version = -1
@@ -303,17 +307,20 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         return self.bases[-1] @ firing.table
 
     def visit(self, firing: ReducedFiring, action: int) -> None:
-        """Nothing to count: the reduced form keeps no per-rule visit counts (constant step size only)."""
+        """Count the visit in the marginals of the rank-one visit model (:mod:`fuzzy_q_ros.reduced.visits`)."""
+        self.visit_counts.add(firing.lower, firing.upper_weights, action)
 
     def td_update(self, firing: ReducedFiring, action: int, td_error: float, step: StepSize) -> None:
         """Eq. 7 projected on the bases: G += α δ ⊗_n m_nʳ ⊗ U_a[u]; the unrepresented part goes to R_n.
 
-        Then every mode whose ‖R_n‖_F exceeds the growth threshold grows by one (see the module docstring).
+        α is ``step``'s, at the rank-one visit estimate under a decaying schedule. Then every mode whose ‖R_n‖_F
+        exceeds the growth threshold grows by one (see the module docstring).
         """
+        alpha = step.alpha
         if step.exponent:
-            raise FuzzyQError("learning in the reduced form needs step_size_schedule 'constant' or 'steps': per-rule "
-                              "visit counts would need a full-size tensor")
-        scale = step.alpha * td_error
+            estimate = self.visit_counts.estimate(firing.lower, firing.upper_weights, action)
+            alpha = step.alpha * (1.0 + estimate) ** -step.exponent
+        scale = alpha * td_error
         reduced = self.reduced_memberships(firing)
         action_row = self.bases[-1][action]
         right = np.multiply.outer(firing.right, action_row).ravel()
@@ -357,14 +364,16 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
             self._residuals[mode] = interpolated - bases[mode] @ (bases[mode].T @ interpolated)
         else:
             self._residuals[mode] = np.zeros((self.shape[mode], 0))
+        self.visit_counts.refined(mode, refinement)
         self.max_ranks = tuple(size if k == mode else rank for k, (rank, size) in
                                enumerate(zip(self.max_ranks, self.shape, strict=True)))
         self.version += 1
         self._reset_buffer()
 
     def checkpoint_arrays(self) -> dict[str, np.ndarray]:
-        """``core``, ``basis_<k>``, ``residual_<k>`` per mode, ``state_centres_<n>``, ``action_centres``."""
-        arrays = {"core": self.core, "action_centres": self.action_partition.centres}
+        """``core``, ``basis_<k>``, ``residual_<k>`` (or the sketches) per mode, ``state_centres_<n>``,
+        ``action_centres``, the visit marginals."""
+        arrays = {"core": self.core, "action_centres": self.action_partition.centres, **self.visit_counts.arrays()}
         arrays.update({f"basis_{k}": basis for k, basis in enumerate(self.bases)})
         if self.sketch is not None:
             arrays.update(self.sketch.arrays())
@@ -405,6 +414,7 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
                          else value_function._residuals)
             if value_function.sketch is not None:
                 value_function.sketch.restore(arrays)
+            value_function.visit_counts.restore(arrays)
         except KeyError as error:
             raise FuzzyQError(f"checkpoint {path}: missing entry {error} of a reduced-learning rule base") from None
         except (TypeError, ValueError) as error:

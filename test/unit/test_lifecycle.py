@@ -96,9 +96,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return save_learner(tmp_path_factory.mktemp("lifecycle") / "trained.npz", lifecycle.learner)
 
 
-def test_reduced_rule_base_learns_in_the_reduced_form_and_needs_a_constant_step_size(trained: Path) -> None:
-    with pytest.raises(FuzzyQError, match="step_size_schedule must be 'constant'"):
-        RuleBaseLifecycle(settings(rule_base="reduced"), DESIGN, learner_config(1000))
+def test_reduced_rule_base_learns_in_the_reduced_form(trained: Path) -> None:
     lifecycle = RuleBaseLifecycle(settings(rule_base="reduced", checkpoint_in=str(trained)), DESIGN, CONSTANT)
     vf = lifecycle.learner.value_function
     assert isinstance(vf, ReducedValueFunction) and vf.ranks == RANKS
@@ -121,6 +119,9 @@ def test_rank_adaptive_switches_once_at_the_first_episode_end_after_the_initial_
     assert learner.global_step >= 60
     assert lifecycle.form_changed() and not lifecycle.form_changed(), "a rank change is reported once"
     assert lifecycle.counters["rank changes"] == 1
+    counts = learner.value_function.visit_counts
+    assert counts.total == learner.global_step, "the full learner's visits carried over as marginals, then counted"
+    np.testing.assert_allclose(sum(counts.counts[-1]), learner.global_step)
 
 
 def test_refine_step_adds_a_set_where_the_residual_is_largest_and_keeps_q(trained: Path) -> None:
@@ -203,8 +204,10 @@ def test_rank_adaptive_from_scratch_starts_in_the_reduced_form_at_the_given_rank
     assert lifecycle.learner.value_function is vf and vf.updates == lifecycle.learner.global_step > 0
     assert vf.growths and lifecycle.form_changed(), "the residuals grew a rank, reported once"
     assert not lifecycle.form_changed()
-    with pytest.raises(FuzzyQError, match="step_size_schedule must be 'constant'"):
-        RuleBaseLifecycle(settings(rule_base="reduced_adaptive"), DESIGN, learner_config(1000))
+    visits = RuleBaseLifecycle(settings(rule_base="reduced_adaptive"), DESIGN, learner_config(1000))
+    episodes(visits, 2)
+    counts = visits.learner.value_function.visit_counts
+    assert counts.total == visits.learner.global_step > 0, "the visits schedule counts in the rank-one model"
 
 
 def test_the_dense_design_learns_from_scratch_without_the_full_tensor(tmp_path: Path) -> None:

@@ -137,9 +137,6 @@ def test_refinement_keeps_q_values_and_learning_continues(tmp_path: Path):
 
 
 def test_bad_use_raises():
-    value_function = partial_value_function(threshold=1.0)
-    with pytest.raises(FuzzyQError, match="constant"):
-        value_function.td_update(value_function.firing(np.zeros(3)), 0, 1.0, StepSize(0.2, 0.6))
     with pytest.raises(FuzzyQError, match="growth_threshold"):
         partial_value_function(threshold=-1.0)
     with pytest.raises(FuzzyQError, match="do not fit"):
