@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner, StepSize, ValueFunction
 from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.navigation.state import StateDesign
 
 CENTRES = ([0.0, 0.3, 1.0, 1.2], [-1.0, 0.5, 2.0])
 
@@ -202,3 +207,27 @@ def test_bad_transitions_and_value_functions_are_rejected() -> None:
         learner.learn(np.array([0.0]), 0, 0.0, np.array([np.inf]), terminated=False)
     with pytest.raises(FuzzyQError, match="ValueFunction"):
         FuzzyQLearner(object())
+
+
+@given(st.floats(0.01, 1.0), st.floats(0.05, 1.0), st.integers(1, 10**6), st.integers(0, 10**7))
+@settings(max_examples=50, deadline=None)
+def test_the_steps_schedule_decays_with_the_learning_step(alpha: float, exponent: float, horizon: int,
+                                                          step: int) -> None:
+    config = FQLConfig(step_size=alpha, step_size_schedule="steps", step_size_exponent=exponent,
+                       step_size_horizon=horizon)
+    at = config.step_at(step)
+    assert at.exponent == 0.0, "one α for every rule: no per-rule counts"
+    assert math.isclose(at.alpha, alpha * (1 + step / horizon) ** -exponent, rel_tol=1e-12)
+    assert config.step_at(step + horizon).alpha < at.alpha
+    assert FQLConfig(step_size=alpha).step_at(step) == FQLConfig(step_size=alpha).step
+
+
+def test_a_learner_under_the_steps_schedule_updates_with_the_decayed_alpha() -> None:
+    design = StateDesign(sectors=1, memory=False, actions=2)
+    config = FQLConfig(step_size=0.5, step_size_schedule="steps", step_size_exponent=1.0, step_size_horizon=1)
+    learner = FuzzyQLearner(design.rule_base(), config)
+    state = np.array([1.5, 3.0])
+    for _ in range(3):
+        learner.learn(state, 0, 0.0, state, terminated=True)
+    learner.learn(state, 0, 1.0, state, terminated=True)
+    assert learner.value_function.q_values_at(state)[0] == pytest.approx(0.5 / 4), "α = 0.5 / (1 + 3)"
