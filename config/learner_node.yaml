@@ -7,6 +7,7 @@ learner_node:
     growth_threshold: 0.25               # reduced_adaptive: grow a mode's rank when its unrepresented update norm exceeds this
     max_ranks: [0]                       # reduced_adaptive: per-mode rank caps ([0] = the mode sizes)
     max_parameters: 0                    # reduced_adaptive: stored-size budget for rank growth (0 = none)
+    residual_sketch: 32                  # reduced_adaptive: width of the residual sketches that decide growth (0 = exact accumulators)
     refine_every_episodes: 0             # reduced_adaptive: refine step (new set where the residual is largest) every N episodes (0 = never)
     checkpoint_in: ""                    # resume from this checkpoint ("" = fresh rule base); required in eval mode
     checkpoint_out: "fuzzy_q_checkpoint.npz"  # written every checkpoint_every_episodes and at shutdown (train mode; "" = never)

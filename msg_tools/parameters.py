@@ -102,6 +102,8 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
                              "grows its rank by one"),
         "max_ranks": "reduced_adaptive: rank cap per mode ([0]: the mode sizes)",
         "max_parameters": "reduced_adaptive: stored-parameter budget for rank growth (0 = none)",
+        "residual_sketch": ("reduced_adaptive: width p of the random sketches of the unrepresented updates that "
+                            "decide growth, O(Σ I_n p) per step (0: the exact accumulators)"),
         "refine_every_episodes": ("reduced_adaptive: every N episodes insert a new antecedent set where the measured "
                                   "residual is largest (Method 2 refine step; 0 = never). A refined rule base no "
                                   "longer "
@@ -191,7 +193,8 @@ RANGES: dict[str, dict[str, Range]] = {
         "latency_window": Range(1, 10**7), "rolling_window": Range(1, 10**7), "episode_subscribers": Range(0, 1024),
         "max_steps": Range(0, COUNT_MAX), "max_episodes": Range(0, COUNT_MAX), "max_seconds": Range(0.0, 1e12),
         "reduce_after_steps": Range(0, COUNT_MAX), "growth_threshold": Range(0.0, 1e12),
-        "max_parameters": Range(0, COUNT_MAX), "refine_every_episodes": Range(0, COUNT_MAX), "sectors": Range(1, 64),
+        "max_parameters": Range(0, COUNT_MAX), "residual_sketch": Range(0, 4096),
+        "refine_every_episodes": Range(0, COUNT_MAX), "sectors": Range(1, 64),
         "actions": Range(1, 4096), "robot_radius": _LENGTH, "max_speed": Range(1e-3, 1e3), "discount": _RATIO,
         "max_yaw_rate": Range(1e-3, 1e3), "control_period": Range(1e-4, 60.0),
         "step_size": _RATIO, "step_size_exponent": Range(0.0, 10.0),

@@ -32,6 +32,10 @@ rear sectors 3-5 at rank 2, goal distance 3 (its set at 0 m never fires: the goa
 action 6 (about 20x fewer stored parameters; docs/decisions)."""
 GROWTH_THRESHOLD = 0.25
 """‖R_n‖_F (Q̃ units) that grows a mode's rank in rank-adaptive reduced learning."""
+RESIDUAL_SKETCH = 32
+"""Columns p of the residual sketches of rank-adaptive learning (:mod:`fuzzy_q_ros.reduced.sketch`): O(Σ I_n p)
+per update, where the exact accumulators cost several core-sized products; their norm estimates are within about
+15 % at this width (test/unit/test_residual_sketch.py)."""
 ADAPTIVE_MAX_PARAMETERS = 500_000
 """The stored-size budget of rank growth of ``fuzzy_q train --rule-base reduced_adaptive`` (4 MB as float64): about
 5x what learning from scratch starts with at :data:`DEFAULT_RANKS` (105,363 parameters on either named design), a

@@ -58,11 +58,12 @@ from fuzzy_q_ros.navigation.defaults import (
     NUM_RAYS,
     PAIRING_WINDOW,
     REDUCE_EVERY_EPISODES,
+    RESIDUAL_SKETCH,
     ROLLING_WINDOW,
     RULE_BASES,
     learner_config,
 )
-from fuzzy_q_ros.navigation.designs import DESIGNS, full_consequents
+from fuzzy_q_ros.navigation.designs import DESIGNS, RECIPES, full_consequents
 from fuzzy_q_ros.navigation.evaluation import require_robot
 from fuzzy_q_ros.navigation.metrics import EpisodeStats
 from fuzzy_q_ros.navigation.state import StateDesign
@@ -130,6 +131,8 @@ class LearnerSettings:
     """``reduced_adaptive``: per-mode rank caps ((0,): the mode sizes)."""
     max_parameters: int = 0
     """``reduced_adaptive``: stored-size budget of rank growth (0: none)."""
+    residual_sketch: int = RESIDUAL_SKETCH
+    """``reduced_adaptive``: width of the residual sketches that decide growth (0: the exact accumulators)."""
     refine_every_episodes: int = 0
     """``reduced_adaptive``: the refine step every this many episodes (0: never)."""
 
@@ -390,15 +393,23 @@ class RuleBaseLifecycle:
         return adaptive
 
     def _scratch(self) -> ReducedValueFunction:
-        """Q̃ = 0 in the reduced form at ``reduction_ranks`` with the growth settings, without the full tensor."""
+        """Q̃ = 0 in the reduced form at ``reduction_ranks`` with the growth settings, without the full tensor; a
+        named design whose recipe starts inside a coarser design's function class starts there
+        (:data:`~fuzzy_q_ros.navigation.designs.RECIPES`)."""
         design, ranks = self.design, self.settings.reduction_ranks
+        name = design_name(design)
+        coarse_name = RECIPES[name].coarse if name is not None else None
+        coarse = None
+        if coarse_name is not None:
+            within = DESIGNS[coarse_name]
+            coarse = [*within.partitions(), RuspiniPartition(within.action_angles)]
         modes = design.n_dimensions + 1
         if len(ranks) != modes:
             raise FuzzyQError(f"reduction_ranks: {len(ranks)} ranks for the {modes} modes of this design "
                               f"({design.n_dimensions} state dimensions and the action)")
         try:
             return ReducedValueFunction.from_scratch(design.partitions(), RuspiniPartition(design.action_angles),
-                                                     ranks, **self._growth())
+                                                     ranks, coarse=coarse, **self._growth())
         except FuzzyQError as error:
             raise FuzzyQError(f"reduction_ranks / max_ranks / max_parameters: {error}") from None
 
@@ -407,7 +418,7 @@ class RuleBaseLifecycle:
         settings = self.settings
         return {"growth_threshold": settings.growth_threshold,
                 "max_ranks": None if settings.max_ranks == (0,) else settings.max_ranks,
-                "max_parameters": settings.max_parameters or None}
+                "max_parameters": settings.max_parameters or None, "residual_sketch": settings.residual_sketch}
 
     def _reduce(self, rule_base: RuleBase) -> ReducedRuleBase:
         try:
