@@ -32,7 +32,7 @@ learner_node:
     actions: 16                          # goal-relative headings
     robot_radius: 0.2                    # m, subtracted from the ranges
     max_speed: 2.5                       # m/s of every action
-    robot: "omni"                        # omni: headings translate | diff_drive: turn-then-drive, memory = own heading to the goal
+    robot: "omni"                        # omni: headings translate | diff_drive: turn-then-drive, memory = the heading still to turn to
     max_yaw_rate: 3.141592653589793      # rad/s, diff_drive: yaw-rate limit of a command
     control_period: 0.1                  # s, diff_drive: a command turns onto its heading over this period
     # fuzzy Q-learning (FQLConfig)

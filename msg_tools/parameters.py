@@ -127,7 +127,7 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "robot_radius": "subtracted from the ranges to give clearances (m)",
         "max_speed": "speed of every action (m/s)",
         "robot": ("the robot the actions command: omni (translate along the heading) or diff_drive (turn-then-drive; "
-                  "the memory dimension is its own heading relative to the goal)"),
+                  "the memory dimension is the heading it still turns to, relative to the goal)"),
         "max_yaw_rate": "diff_drive: the largest yaw rate of a command (rad/s)",
         "control_period": "diff_drive: the duration of one command (s), over which it turns onto its heading",
         "discount": "γ of eq. 7, in [0, 1]",

@@ -83,8 +83,8 @@ ROBOT_DESIGNS: dict[str, dict[str, Any]] = {
 }
 """The :class:`StateDesign` fields of each robot's design that differ from the defaults (the omni robot's): the
 diff_drive robot's clearance and distance centres are the omni ones scaled with its layout
-(:data:`~sim_node.world_config.ROBOT_PRESETS`), and its memory dimension (its own heading relative to the goal) has
-9 sets 45° apart (docs/decisions/0018-diff-drive-design.md)."""
+(:data:`~sim_node.world_config.ROBOT_PRESETS`), and its memory dimension (the heading it still turns to, relative to
+the goal) has 9 sets 45° apart (docs/decisions/0018-diff-drive-design.md)."""
 LAYOUTS = LAYOUT_NAMES
 """World layouts (:mod:`sim_node.layouts`)."""
 OBSTACLES = WorldConfig.obstacle_count

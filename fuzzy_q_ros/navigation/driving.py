@@ -16,14 +16,15 @@ greedily on a checkpoint and maps the chosen heading to the robot's command, wit
   the policy treats space it cannot see as blocked and does not head into it).
 * **Goal.** Bearing and distance of the goal position in the robot frame, from the odometry pose
   ``(x, y, yaw)`` and the goal ``(x, y)`` in the same frame.
-* **Memory.** The previous commanded heading, as in the learner; a new goal starts a new episode (memory 0).
+* **Memory.** The previous commanded heading, as in the learner (diff_drive: the part of it still to turn to); a new
+  goal starts a new episode (memory 0; diff_drive: the robot's own heading).
 * **Commands.** The mapping the checkpoint was trained with (``drive``, the robot the checkpoint names, see
   :func:`~fuzzy_q_ros.navigation.state.StateBuilder.command`): ``omni`` (the paper's robot):
   ``max_linear_speed · (cos θ, sin θ)`` in ``base_link``, θ the chosen heading in the robot frame. ``diff_drive``
   (a robot that cannot move sideways): :func:`~fuzzy_q_ros.navigation.state.turn_then_drive`,
   ``ω = clip(θ / control_period, ±max_angular_speed)`` and ``v = max_linear_speed · max(cos θ, 0)``; its memory
-  dimension is its own heading relative to the goal. Both are clamped to ``max_linear_speed`` (keeping the
-  direction) and ``max_angular_speed``.
+  dimension is the heading it still turns to, relative to the goal. Both are clamped to ``max_linear_speed``
+  (keeping the direction) and ``max_angular_speed``.
 * **Safety** (:meth:`DrivingPolicy.status`): the command is zero when no goal is set (``idle``), when the goal is
   within ``goal_tolerance`` (``reached``, until a new goal arrives) and when the last scan or odometry is older than
   ``input_timeout`` or has never come (``stale_input``); otherwise the policy drives (``active``).

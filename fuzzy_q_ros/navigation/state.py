@@ -20,8 +20,10 @@ yaw rate 0: the omnidirectional robot translates, its heading never changes.
 
 The ``diff_drive`` robot (``robot``; a unicycle, it cannot move sideways) maps the same heading θ by
 :func:`turn_then_drive`: it turns onto θ within the step as far as its yaw rate allows and drives forward only as
-far as it faces θ. Its memory dimension is its own heading relative to the goal bearing, -φ (a unicycle moves
-along its heading, so this is its motion heading, as for the omni robot), at every step including the first
+far as it faces θ. Its memory dimension is the heading it is still turning to, relative to the goal bearing: the
+last commanded θ minus the turn the command made (``ω·control_period``), in the robot frame after the step, so 0
+once the robot faces θ; at an episode's first step its own heading. It says both where the robot faces and which
+way it is turning, which breaks the left-right turning on the spot that the robot's heading alone leaves
 (docs/decisions/0018-diff-drive-design.md).
 
 The reasons for these defaults (the memory dimension, four distance sets, U = 16, the clearance centres) are in
@@ -80,7 +82,7 @@ class StateDesign:
     """Speed of every action (m/s, > 0)."""
     robot: str = WorldConfig.robot
     """The robot the actions command (:data:`~sim_node.world_config.ROBOTS`): ``omni`` translates along the
-    heading, ``diff_drive`` turns and drives (:func:`turn_then_drive`) and remembers its own heading."""
+    heading, ``diff_drive`` turns and drives (:func:`turn_then_drive`) and remembers the heading it still turns to."""
     max_yaw_rate: float = WorldConfig.max_yaw_rate
     """``diff_drive``: the largest yaw rate of a command (rad/s, > 0)."""
     control_period: float = WorldConfig.control_period
@@ -185,7 +187,8 @@ def sector_clearances(ranges: np.ndarray, angles: np.ndarray, goal_bearing: floa
 class StateBuilder:
     """Builds the state of :class:`StateDesign` step by step and turns actions into velocity commands.
 
-    It holds the one piece of history the state needs: the robot-frame heading of the last command.
+    It holds the one piece of history the state needs: the robot-frame heading of the last command (diff_drive:
+    the part of it the robot still has to turn to after the step).
     """
 
     def __init__(self, design: StateDesign) -> None:
@@ -214,10 +217,10 @@ class StateBuilder:
         state[: d.sectors] = clearances
         state[d.sectors] = goal_distance
         if d.memory:
-            if d.robot == "diff_drive":
-                previous = 0.0
+            if self.previous_heading is not None:
+                previous = self.previous_heading
             else:
-                previous = goal_bearing if self.previous_heading is None else self.previous_heading
+                previous = 0.0 if d.robot == "diff_drive" else goal_bearing
             memory = (previous - goal_bearing + math.pi) % TWO_PI - math.pi
             state[d.sectors + 1] = memory if memory < math.pi else -math.pi
         return state
@@ -225,10 +228,12 @@ class StateBuilder:
     def command(self, action: int, goal_bearing: float) -> tuple[float, float, float]:
         """The robot-frame velocity (vx, vy, wz) of ``action`` at this goal bearing; remembered for the memory."""
         heading = goal_bearing + float(self._angles[action])
-        self.previous_heading = heading
         d = self.design
         if d.robot == "diff_drive":
-            return turn_then_drive(heading, d)
+            command = turn_then_drive(heading, d)
+            self.previous_heading = (heading + math.pi) % TWO_PI - math.pi - command[2] * d.control_period
+            return command
+        self.previous_heading = heading
         return d.max_speed * math.cos(heading), d.max_speed * math.sin(heading), 0.0
 
     def straight(self, goal_bearing: float) -> tuple[float, float, float]:

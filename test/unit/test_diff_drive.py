@@ -188,19 +188,29 @@ def test_turn_then_drive(heading: float) -> None:
 
 
 @given(st.floats(-math.pi, math.pi - 1e-9), st.integers(0, 15))
-def test_diff_drive_memory_is_its_own_heading_relative_to_the_goal(bearing: float, action: int) -> None:
-    """The goal at robot-frame bearing φ: the robot heads -φ from the goal, at the first step and after any
-    command (its motion heading is its yaw)."""
+def test_diff_drive_memory_is_the_heading_still_to_turn_to(bearing: float, action: int) -> None:
+    """The goal at robot-frame bearing φ: at the first step the memory is the robot's own heading from the goal,
+    -φ; after a command to heading θ it is the part of θ the command's turn (ω·period) did not reach, from the goal:
+    -φ again once the robot faces θ (a turn within one step), else the rest of the turn, on the side it turns."""
     _, design = robot_settings("diff_drive")
     builder = StateBuilder(design)
     builder.reset()
     ranges, angles = np.full(360, 3.5), -math.pi + 2 * math.pi * np.arange(360) / 360
     first = builder.state(ranges, angles, bearing, 1.0)
-    builder.command(action, bearing)
+    _, _, w = builder.command(action, bearing)
     second = builder.state(ranges, angles, bearing, 1.0)
-    expected = math.remainder(-bearing, 2 * math.pi)
-    for state in (first, second):
-        assert state[-1] == pytest.approx(expected if expected < math.pi else -math.pi, abs=1e-12)
+    target = math.remainder(bearing + design.action_angles[action], 2 * math.pi)
+    rest = target - w * design.control_period
+    reached = abs(target) <= design.max_yaw_rate * design.control_period
+
+    def same_angle(a: float, b: float) -> bool:
+        return abs(math.remainder(a - b, 2 * math.pi)) <= 1e-9
+
+    assert -math.pi <= first[-1] < math.pi and -math.pi <= second[-1] < math.pi
+    assert same_angle(first[-1], -bearing)
+    assert same_angle(second[-1], (0.0 if reached else rest) - bearing)
+    if not reached:
+        assert math.copysign(1.0, rest) == math.copysign(1.0, w), "the rest of the turn is on the side it turns"
 
 
 def test_a_checkpoint_records_its_robot_and_another_robot_refuses_it(tmp_path: Path) -> None:
