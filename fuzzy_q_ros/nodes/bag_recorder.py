@@ -13,9 +13,9 @@ it is named in the log and in :attr:`BagRecorder.skipped`.
 
 Topics whose type and publisher QoS are known beforehand (``known``) are subscribed at once, before any publisher
 exists, so a recorder started before a graph misses none of their messages. Every subscription is in the node's
-``hot`` group, taken on the lean spin loop of :mod:`msg_tools.hot_path` by :func:`main`, the recorder process of
-``fuzzy_q train --bag``: ``python -m fuzzy_q_ros.nodes.bag_recorder --output DIR``, which records
-:data:`msg_tools.conversions.topics.TRAINING_TOPICS` and reports on ``/diagnostics`` (status
+``hot`` group, which :func:`spin_in_batches` takes in batches: :func:`main`, the recorder process of
+``fuzzy_q train --bag`` (``python -m fuzzy_q_ros.nodes.bag_recorder --output DIR``), records
+:data:`msg_tools.conversions.topics.TRAINING_TOPICS` that way and reports on ``/diagnostics`` (status
 :data:`STATUS_NAME`: ``recorded <topic>`` and ``publishers <topic>``, the publishers matched so far) until SIGINT.
 """
 
@@ -34,7 +34,7 @@ from pathlib import Path
 import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
@@ -54,6 +54,9 @@ DEPTH = 1000
 """Subscription history: a burst this long is kept while the recorder catches up."""
 BAG_VERSION = 9
 """The rosbag2 metadata version Jazzy writes."""
+BATCH_PERIOD_S = 0.005
+"""How often :func:`spin_in_batches` takes the waiting messages: at a lockstep rate of 1,000+ steps/s a wake-up per
+message cost the recorder process about as much as writing it."""
 STATUS_NAME = "bag_recorder"
 """The recorder's status on ``/diagnostics`` (with ``report``)."""
 REPORT_PERIOD_S = 1.0
@@ -226,6 +229,28 @@ def summary(path: Path) -> BagSummary:
         raise FuzzyQError(f"cannot read the bag {path}: {error}") from None
 
 
+def spin_in_batches(node: BagRecorder, period: float = BATCH_PERIOD_S) -> None:
+    """Spin ``node`` until its context shuts down (then raise ``ExternalShutdownException``): every ``period`` s take
+    every message waiting on its subscriptions (up to :data:`DEPTH` per topic wait in the middleware), then run its
+    timers that are due, instead of waking for each message."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    node.hot.claimed = True
+    try:
+        while node.context.ok():
+            for subscription in list(node._recorded.values()):
+                taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+                while taken is not None:
+                    subscription.callback(taken[0])
+                    taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+            hot_path.run_ready(executor)
+            time.sleep(period)
+        raise ExternalShutdownException()
+    finally:
+        node.hot.claimed = False
+        executor.shutdown()
+
+
 def main(args: list[str] | None = None) -> None:
     """The recorder process of ``fuzzy_q train --bag``: ``--output DIR`` (a new bag directory), then the ROS
     arguments; records :data:`~msg_tools.conversions.topics.TRAINING_TOPICS` until SIGINT or SIGTERM, then closes the
@@ -244,7 +269,7 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = BagRecorder(writer, list(TRAINING_TOPICS), record_all=False, known=TRAINING_TOPICS, report=True)
-        hot_path.spin(node, node.hot)
+        spin_in_batches(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
