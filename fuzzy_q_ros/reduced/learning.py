@@ -67,6 +67,10 @@ class ReducedFiring:
     """(∏_{n<h} r_n,) the Kronecker product of the first h reduced memberships (h of ``_split``)."""
     right: np.ndarray | None = None
     """(∏_{h≤n<N} r_n,) the Kronecker product of the other state modes' reduced memberships."""
+    update_left: np.ndarray | None = None
+    """``left`` of the update vectors M_n m_nʳ (the same array without update metrics)."""
+    update_right: np.ndarray | None = None
+    """``right`` of the update vectors."""
     table: np.ndarray | None = None
     """(r_a,) the core contracted with every state mode's reduced membership, valid at update ``table_update``."""
     table_update: int = -1
@@ -98,6 +102,13 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         products; norms and profiles are estimates, and a growth starts its new core slice at zero.
     sketch_seed : int
         Seed of the sketches' test matrices.
+    update_metrics : sequence of ndarray or None, optional
+        Per mode (N + 1) a symmetric positive definite (r_n, r_n) matrix M_n, or None for the identity: the update
+        becomes G += α δ ⊗_n M_n m_nʳ ⊗ M_a U_a[u], the semi-gradient of eq. 7 with respect to the core of the
+        bases B_n = U_n R_n (M_n = R_n R_nᵀ) rather than of the orthonormal U_n. With the bases of a coarser
+        partition embedded in this one (``from_scratch(coarse=...)``) it is the coarse rule base's own eq. 7; the
+        orthogonal projection instead shrinks each update by the fine sets' narrower memberships, mode after mode.
+        A grown direction gets 1 on the diagonal.
     """
 
     checkpoint_kind = "reduced_learning"
@@ -115,6 +126,7 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         track_residuals: bool = True,
         residual_sketch: int = 0,
         sketch_seed: int = 0,
+        update_metrics: Sequence[np.ndarray | None] | None = None,
     ) -> None:
         super().__init__(partitions, action_partition)
         core = np.asarray(core, dtype=float)
@@ -126,6 +138,7 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
                    for basis in bases):
             core, bases = orthonormalise(core, bases)
         self.core, self.bases = np.array(core, order="C"), list(bases)
+        self.update_metrics = _checked_metrics(update_metrics, self.ranks)
         if growth_threshold is not None and not (math.isfinite(growth_threshold) and growth_threshold > 0):
             raise FuzzyQError(f"growth_threshold must be a finite number > 0 or None, got {growth_threshold!r}")
         self.growth_threshold = growth_threshold
@@ -188,22 +201,27 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         ``coarse`` (one partition per mode, state modes then actions): start from a coarser partition's function
         class inside this fine one. Mode n's basis is the polynomial basis on the coarse centres embedded by the
         coarse memberships at the fine centres (:func:`embedded_basis`, the interpolation of Method 2 in
-        reverse): Q̃ then varies between the fine sets exactly as the coarse rule base would, and rank growth
-        adds the fine structure where the residuals ask for it."""
+        reverse), and the updates take the coarse rule base's metric (``update_metrics``): learning is, exactly,
+        the coarse reduced learner's, held in the fine partition, and rank growth adds the fine structure where
+        the residuals ask for it."""
         shapes = [partition.size for partition in partitions] + [action_partition.size]
         if len(ranks) != len(shapes) or not all(1 <= int(r) <= size for r, size in zip(ranks, shapes, strict=True)):
             raise FuzzyQError(f"ranks {tuple(ranks)} must give 1 <= r_n <= I_n for the mode sizes {tuple(shapes)}")
         fine = [*partitions, action_partition]
+        metrics = None
         if coarse is None:
             bases = [polynomial_basis(partition.centres, int(r)) for partition, r in zip(fine, ranks, strict=True)]
         elif len(coarse) != len(fine):
             raise FuzzyQError(f"coarse must give one partition per mode ({len(fine)}), got {len(coarse)}")
         else:
-            bases = [embedded_basis(partition, within, int(r))
-                     for partition, within, r in zip(fine, coarse, ranks, strict=True)]
+            embeddings = [_embedding(partition, within, int(r))
+                          for partition, within, r in zip(fine, coarse, ranks, strict=True)]
+            bases = [q for q, _ in embeddings]
+            metrics = [r @ r.T for _, r in embeddings]
         return cls(np.zeros([int(r) for r in ranks]), bases, partitions, action_partition,
                    growth_threshold=growth_threshold, max_ranks=max_ranks, max_parameters=max_parameters,
-                   track_residuals=track_residuals, residual_sketch=residual_sketch, sketch_seed=sketch_seed)
+                   track_residuals=track_residuals, residual_sketch=residual_sketch, sketch_seed=sketch_seed,
+                   update_metrics=metrics)
 
     @property
     def ranks(self) -> tuple[int, ...]:
@@ -288,6 +306,10 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
             head = self._split()
             firing.stacked, firing.table = stacked, None
             firing.left, firing.right = _kron(firing.reduced[:head]), _kron(firing.reduced[head:])
+            firing.update_left, firing.update_right = firing.left, firing.right
+            if self.update_metrics is not None:
+                moved = [v if m is None else m @ v for v, m in zip(firing.reduced, self.update_metrics, strict=False)]
+                firing.update_left, firing.update_right = _kron(moved[:head]), _kron(moved[head:])
             firing.version = self.version
         return firing.reduced
 
@@ -323,9 +345,11 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         scale = alpha * td_error
         reduced = self.reduced_memberships(firing)
         action_row = self.bases[-1][action]
-        right = np.multiply.outer(firing.right, action_row).ravel()
-        dger(scale, right, firing.left, a=self.core.reshape(firing.left.size, right.size).T, overwrite_a=True)
-        self._patch_tables(firing, scale * action_row)
+        moved_action = action_row if self.update_metrics is None or self.update_metrics[-1] is None else \
+            self.update_metrics[-1] @ action_row
+        right = np.multiply.outer(firing.update_right, moved_action).ravel()
+        dger(scale, right, firing.update_left, a=self.core.reshape(firing.left.size, right.size).T, overwrite_a=True)
+        self._patch_tables(firing, scale * moved_action)
         self.updates += 1
         if self.sketch is not None:
             self._sketch_update(firing, action, scale)
@@ -365,6 +389,9 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         else:
             self._residuals[mode] = np.zeros((self.shape[mode], 0))
         self.visit_counts.refined(mode, refinement)
+        if self.update_metrics is not None and self.update_metrics[mode] is not None:
+            change = bases[mode].T @ refined.bases[mode]
+            self.update_metrics[mode] = change @ self.update_metrics[mode] @ change.T
         self.max_ranks = tuple(size if k == mode else rank for k, (rank, size) in
                                enumerate(zip(self.max_ranks, self.shape, strict=True)))
         self.version += 1
@@ -374,6 +401,8 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         """``core``, ``basis_<k>``, ``residual_<k>`` (or the sketches) per mode, ``state_centres_<n>``,
         ``action_centres``, the visit marginals."""
         arrays = {"core": self.core, "action_centres": self.action_partition.centres, **self.visit_counts.arrays()}
+        if self.update_metrics is not None:
+            arrays.update({f"update_metric_{k}": m for k, m in enumerate(self.update_metrics) if m is not None})
         arrays.update({f"basis_{k}": basis for k, basis in enumerate(self.bases)})
         if self.sketch is not None:
             arrays.update(self.sketch.arrays())
@@ -408,7 +437,8 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
                                  growth_threshold=meta["growth_threshold"], max_ranks=meta["max_ranks"],
                                  max_parameters=meta.get("max_parameters"), track_residuals=tracked,
                                  residual_sketch=int(meta.get("residual_sketch", 0)),
-                                 sketch_seed=int(meta.get("sketch_seed", 0)))
+                                 sketch_seed=int(meta.get("sketch_seed", 0)),
+                                 update_metrics=[arrays.get(f"update_metric_{k}") for k in range(n_states + 1)])
             exact = tracked and value_function.sketch is None
             residuals = ([np.asarray(arrays[f"residual_{k}"], dtype=float) for k in range(n_states + 1)] if exact
                          else value_function._residuals)
@@ -440,6 +470,14 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
             self._layout_version = self.version
         return self._layout
 
+    def _extend_metric(self, mode: int) -> None:
+        """Mode ``mode`` gained a basis column: its update metric gets 1 on the diagonal for it."""
+        if self.update_metrics is not None and self.update_metrics[mode] is not None:
+            metric = self.update_metrics[mode]
+            grown = np.eye(metric.shape[0] + 1)
+            grown[:-1, :-1] = metric
+            self.update_metrics[mode] = grown
+
     def _split(self) -> int:
         """h such that the core as a (∏_{n<h} r_n, ∏_{n≥h} r_n) matrix is closest to square (both sides ~√∏ r):
         the Kronecker factors of an update or a contraction stay small next to the core."""
@@ -455,9 +493,27 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         that of the two Kronecker factors; the tables of other firings expire."""
         for _, kept in self._recent:
             if kept.table is not None and kept.table_update == self.updates and kept.version == self.version:
-                overlap = float(updated.left @ kept.left) * float(updated.right @ kept.right)
+                overlap = float(updated.update_left @ kept.left) * float(updated.update_right @ kept.right)
                 kept.table = kept.table + overlap * action_update
                 kept.table_update = self.updates + 1
+
+
+def _checked_metrics(metrics: Sequence[np.ndarray | None] | None,
+                     ranks: Sequence[int]) -> list[np.ndarray | None] | None:
+    """The update metrics as float arrays, or None when every one is the identity; FuzzyQError when one is not a
+    symmetric (r_n, r_n) matrix."""
+    if metrics is None or all(metric is None for metric in metrics):
+        return None
+    if len(metrics) != len(ranks):
+        raise FuzzyQError(f"update_metrics must give one matrix (or None) per mode ({len(ranks)}), got {len(metrics)}")
+    checked: list[np.ndarray | None] = []
+    for rank, given in zip(ranks, metrics, strict=True):
+        metric = None if given is None else np.asarray(given, dtype=float)
+        if metric is not None and (metric.shape != (rank, rank) or not np.all(np.isfinite(metric))
+                                   or not np.allclose(metric, metric.T)):
+            raise FuzzyQError(f"an update metric must be a finite symmetric ({rank}, {rank}) matrix")
+        checked.append(metric)
+    return checked
 
 
 def _kron(vectors: Sequence[np.ndarray]) -> np.ndarray:
@@ -492,11 +548,17 @@ def embedded_basis(fine: RuspiniPartition, coarse: RuspiniPartition, rank: int) 
     When the coarse centres are among the fine ones, a fine rule base whose consequents are the embedded coarse ones
     is, between the fine centres, the coarse rule base exactly (both are piecewise linear with the same values at
     the fine centres). FuzzyQError when ``rank`` exceeds the coarse sets."""
+    return _embedding(fine, coarse, rank)[0]
+
+
+def _embedding(fine: RuspiniPartition, coarse: RuspiniPartition, rank: int) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, R) of the QR of the embedded coarse polynomials (:func:`embedded_basis`), R's diagonal positive."""
     if not 1 <= rank <= coarse.size:
         raise FuzzyQError(f"rank {rank} must lie in 1..{coarse.size}, the sets of the coarse partition")
     embedded = coarse.memberships(fine.centres) @ polynomial_basis(coarse.centres, rank)
     q, r = np.linalg.qr(embedded)
-    return q * np.where(np.diag(r) < 0, -1.0, 1.0)
+    signs = np.where(np.diag(r) < 0, -1.0, 1.0)
+    return q * signs, signs[:, None] * r
 
 
 def polynomial_basis(centres: ArrayLike, rank: int) -> np.ndarray:

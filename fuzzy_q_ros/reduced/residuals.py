@@ -191,6 +191,7 @@ class ResidualTracking:
         new_slice = np.moveaxis(coefficients.reshape(1, *other_shape), 0, mode)
         self.core = np.concatenate([self.core, new_slice], axis=mode)
         self.bases[mode] = np.column_stack([basis, direction])
+        self._extend_metric(mode)
         self._residuals[mode] = residual - np.outer(direction, coefficients)
         embed = np.eye(self.ranks[mode], self.ranks[mode] - 1)
         for other in range(len(self.bases)):

@@ -178,6 +178,7 @@ class SketchedGrowth:
         shape[mode] = 1
         self.core = np.ascontiguousarray(np.concatenate([self.core, np.zeros(shape)], axis=mode))
         self.bases[mode] = np.column_stack([self.bases[mode], direction])
+        self._extend_metric(mode)
         self.sketch.grow(mode, direction)
         self.version += 1
         self.growths.append(RankGrowth(self.updates, mode, self.ranks[mode], norm))

@@ -17,7 +17,6 @@ from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.reduced.learning import ReducedValueFunction, embedded_basis, polynomial_basis
-from fuzzy_q_ros.reduction.tensor import multi_mode_product
 
 SMALL = StateDesign(sectors=2, clearance_centres=(0.0, 0.4, 1.5), distance_centres=(0.0, 1.0, 3.0), memory=False,
                     actions=4)
@@ -98,22 +97,26 @@ def test_an_embedded_basis_spans_the_coarse_rule_bases_inside_the_fine_partition
                                "in the span of the basis")
 
 
-def test_a_dense_learner_from_coarse_bases_starts_in_the_coarse_function_class() -> None:
+def test_a_dense_learner_on_coarse_bases_learns_exactly_what_the_coarse_learner_learns() -> None:
     fine = StateDesign(sectors=2, clearance_centres=(0.0, 0.2, 0.4, 0.8, 1.5), distance_centres=(0.0, 0.5, 1.0, 3.0),
                        memory=False, actions=8)
     partitions, actions = fine.partitions(), RuspiniPartition(fine.action_angles)
     coarse = [*SMALL.partitions(), RuspiniPartition(SMALL.action_angles)]
-    full_ranks = [p.size for p in coarse]
-    value_function = ReducedValueFunction.from_scratch(partitions, actions, full_ranks, coarse=coarse)
-    learner = FuzzyQLearner(value_function, CONSTANT)
+    ranks = (2, 3, 2, 3)
+    dense = ReducedValueFunction.from_scratch(partitions, actions, ranks, coarse=coarse)
+    reference = ReducedValueFunction.from_scratch(coarse[:-1], coarse[-1], ranks)
+    learners = [FuzzyQLearner(dense, CONSTANT), FuzzyQLearner(reference, CONSTANT)]
     rng = np.random.default_rng(3)
-    states = rng.uniform([0, 0, 0], [1.5, 1.5, 3.0], (200, 3))
+    states = rng.uniform([0, 0, 0], [1.5, 1.5, 3.0], (300, 3))
     for state, following in itertools.pairwise(states):
-        learner.learn(state, int(rng.integers(8)), float(rng.normal()), following, terminated=False)
-    q = value_function.to_tensor()
-    embedding = [c.memberships(p.centres) for p, c in zip([*partitions, actions], coarse, strict=True)]
-    projector = [e @ np.linalg.pinv(e) for e in embedding]
-    np.testing.assert_allclose(multi_mode_product(q, projector), q, atol=1e-9,
-                               err_msg="what it learned is a coarse rule base, embedded")
+        coarse_action = int(rng.integers(4))
+        reward = float(rng.normal())
+        learners[0].learn(state, 2 * coarse_action, reward, following, terminated=False)
+        learners[1].learn(state, coarse_action, reward, following, terminated=False)
+    probes = rng.uniform([0, 0, 0], [1.5, 1.5, 3.0], (50, 3))
+    ours = np.array([dense.q_values(dense.firing(p))[::2] for p in probes])
+    theirs = np.array([reference.q_values(reference.firing(p)) for p in probes])
+    assert np.abs(theirs).max() > 0.1, "it learned something"
+    np.testing.assert_allclose(ours, theirs, atol=1e-9, err_msg="the coarse learner, held in the fine partition")
     with pytest.raises(FuzzyQError, match="one partition per mode"):
-        ReducedValueFunction.from_scratch(partitions, actions, full_ranks, coarse=coarse[:-1])
+        ReducedValueFunction.from_scratch(partitions, actions, ranks, coarse=coarse[:-1])
