@@ -88,11 +88,11 @@ class ScratchRecipe:
 
 RECIPES: dict[str, ScratchRecipe] = {
     "default": ScratchRecipe(ranks=DEFAULT_RANKS, growth_threshold=None, max_parameters=None, residual_sketch=0,
-                             step_size=0.3, step_size_schedule="steps", step_size_exponent=0.5,
+                             step_size=0.3, step_size_schedule="visits", step_size_exponent=0.4,
                              step_size_horizon=50_000, steps=300_000),
     "dense": ScratchRecipe(ranks=DEFAULT_RANKS, growth_threshold=None, max_parameters=None, residual_sketch=0,
-                           step_size=0.3, step_size_schedule="steps", step_size_exponent=0.5,
-                           step_size_horizon=50_000, steps=600_000),
+                           step_size=0.3, step_size_schedule="visits", step_size_exponent=0.4,
+                           step_size_horizon=50_000, steps=600_000, coarse="default"),
 }
 """The recipe of each named design."""
 
