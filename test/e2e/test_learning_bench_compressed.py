@@ -31,7 +31,7 @@ def test_quick_compressed_learning_leaves_checkpoints_that_eval_reads(tmp_path, 
     assert isinstance(load_learner(dense).value_function, ReducedValueFunction)
     for path in checkpoints:
         capsys.readouterr()
-        rule_base = "full" if path.name.startswith("full") else "reduced"
-        assert main(["eval", "--checkpoint", str(path), "--episodes", "3", "--rule-base", rule_base, "--json"]) == 0
+        assert main(["eval", "--checkpoint", str(path), "--episodes", "3", "--json"]) == 0
         report = json.loads(capsys.readouterr().out)
         assert report["episodes"] == 3, report
+        assert report["rule_base"] == ("full" if path.name.startswith("full") else "reduced"), "its own form"

@@ -6,8 +6,8 @@ The robot and its world (:data:`~sim_node.world_config.ROBOT_PRESETS`) are the o
 (``--robot``, if given, must name it); ``--policy straight`` drives ``--robot`` (default omni). The state design is
 the one the checkpoint's partitions describe; ``--design NAME`` (:data:`~fuzzy_q_ros.navigation.designs.DESIGNS`)
 only checks that it is that design (the name the checkpoint records, or for a checkpoint that records none, the
-partitions), and refuses a mismatch. A reduced-learning checkpoint (``rule_base: reduced_adaptive``) is evaluated
-with ``--rule-base reduced``, from its core and bases.
+partitions), and refuses a mismatch. A reduced or reduced-learning checkpoint is evaluated in its own form, from its
+core and bases (``--rule-base`` defaults to the checkpoint's form).
 
 Episode i runs on the world of seed ``S + i`` (default S = 10^6, far from the training seeds, see
 :mod:`fuzzy_q_ros.navigation.training`). ``--rule-base reduced`` reduces a full checkpoint by HOSVD to ``--ranks``
@@ -59,8 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--layout", choices=LAYOUTS, default=LAYOUTS[0], help=f"world layout (default {LAYOUTS[0]})")
     parser.add_argument("--obstacles", type=int, default=OBSTACLES,
                         help=f"obstacles of the random layout (default {OBSTACLES})")
-    parser.add_argument("--rule-base", choices=EVAL_RULE_BASES, default=EVAL_RULE_BASES[0],
-                        help="rule base to act on")
+    parser.add_argument("--rule-base", choices=EVAL_RULE_BASES,
+                        help="rule base to act on: full, or reduced (a full checkpoint's HOSVD to --ranks); default "
+                             "the checkpoint's own form")
     parser.add_argument("--ranks", type=parse_ranks, help="HOSVD ranks for --rule-base reduced of a full checkpoint")
     parser.add_argument("--policy", choices=POLICIES, default=POLICIES[0], help="policy to evaluate")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
@@ -76,7 +77,7 @@ def evaluation(args: argparse.Namespace) -> dict:
 
     report: dict = {"policy": args.policy}
     if args.policy == "straight":
-        if args.checkpoint is not None or args.rule_base != "full" or args.ranks is not None or args.design:
+        if args.checkpoint is not None or args.rule_base is not None or args.ranks is not None or args.design:
             raise FuzzyQError("--policy straight takes no --checkpoint, --rule-base, --ranks or --design")
         robot = args.robot or ROBOT_NAMES[0]
         world, _ = robot_settings(robot)
@@ -92,6 +93,8 @@ def evaluation(args: argparse.Namespace) -> dict:
     report["design"] = checkpoint_design(args.checkpoint, learner.value_function, args.design)
     world, _ = robot_settings(robot)
     vf = learner.value_function
+    if args.rule_base is None:
+        args.rule_base = "full" if isinstance(vf, RuleBase) else "reduced"
     if args.rule_base == "full" and not isinstance(vf, RuleBase):
         raise FuzzyQError(f"{args.checkpoint} holds a {vf.checkpoint_kind!r} rule base; use --rule-base reduced")
     if args.ranks is not None and (args.rule_base != "reduced" or not isinstance(vf, RuleBase)):
