@@ -311,4 +311,32 @@ def plot(result: dict, out_dir: Path) -> list[Path]:
     path = Path(out_dir) / "learning.png"
     figure.savefig(path, dpi=120)
     plt.close(figure)
-    return [path]
+    return [path, _plot_compressed(result["data"]["compressed"], metrics, Path(out_dir))]
+
+
+def _plot_compressed(data: dict, metrics: dict, out_dir: Path) -> Path:
+    """Rolling success vs steps of the compressed-learning runs, one thin line per training seed."""
+    import matplotlib.pyplot as plt
+
+    labels = {"full": "full, default design", "reduced_scratch": "reduced from scratch, default design",
+              "dense": "reduced from scratch, dense design"}
+    figure, axis = plt.subplots(figsize=(8, 4.5))
+    for colour, (name, runs) in zip(("C0", "C2", "C4"), data["runs"].items(), strict=False):
+        success = metrics.get("full_success_random6" if name == "full" else
+                              "success_reduced_scratch" if name == "reduced_scratch" else "dense_success_random6")
+        for seed, run_data in runs.items():
+            curve = np.asarray(run_data["curve"], dtype=float).reshape(-1, 2)
+            label = f"{labels[name]}: greedy {success:.3f}, {int(run_data['params']):,} params"
+            axis.plot(curve[:, 0], curve[:, 1], color=colour, alpha=0.8, linewidth=1.0,
+                      label=label if seed == next(iter(runs)) else None)
+    axis.set_xlabel("learning steps")
+    axis.set_ylabel("rolling success (200 episodes, exploring)")
+    axis.set_ylim(0, 1)
+    axis.set_title(f"Learning in the compressed form from the first step ({len(data['seeds'])} seeds; greedy on "
+                   f"{data['eval_episodes']} held-out worlds)")
+    axis.legend(fontsize=8, loc="lower right")
+    figure.tight_layout()
+    path = out_dir / "learning_scratch.png"
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+    return path
