@@ -332,8 +332,9 @@ def _plot_compressed(data: dict, metrics: dict, out_dir: Path) -> Path:
     axis.set_xlabel("learning steps")
     axis.set_ylabel("rolling success (200 episodes, exploring)")
     axis.set_ylim(0, 1)
-    axis.set_title(f"Learning in the compressed form from the first step ({len(data['seeds'])} seeds; greedy on "
-                   f"{data['eval_episodes']} held-out worlds)")
+    seeds = len(data["seeds"])
+    axis.set_title(f"Reduced from the first step vs full: {seeds} seed{'s' if seeds > 1 else ''}, greedy on "
+                   f"{data['eval_episodes']} held-out worlds")
     axis.legend(fontsize=8, loc="lower right")
     figure.tight_layout()
     path = out_dir / "learning_scratch.png"
