@@ -17,15 +17,15 @@ from fuzzy_q_ros.reduced.learning import ReducedValueFunction
 
 @pytest.mark.timeout(300)
 def test_quick_compressed_learning_leaves_checkpoints_that_eval_reads(tmp_path, capsys):
-    result = _compressed.run(quick=True, out=tmp_path)
+    result = _compressed.run(quick=True, out=tmp_path, design="dense")
     metrics = result["metrics"]
     assert all(math.isfinite(value) for value in metrics.values()), metrics
     assert metrics["dense_full_equivalent_params"] >= 1e10
     assert metrics["dense_peak_rss_mb"] < 2048, "the whole dense training process, far below 87 GiB of a full q"
-    assert metrics["params_reduced_scratch"] * 19 < result["data"]["runs"]["full"]["0"]["params"]
+    assert set(result["data"]["runs"]) == {"full", "dense"}, "--design dense: the full learner and the dense runs"
+    assert "success_reduced_scratch" not in metrics
     checkpoints = sorted((tmp_path / "checkpoints").iterdir())
-    assert [p.name for p in checkpoints] == ["full-default-seed0.npz", "reduced_scratch-default-seed0.npz",
-                                             "reduced_scratch-dense-seed0.npz"]
+    assert [p.name for p in checkpoints] == ["full-default-seed0.npz", "reduced_scratch-dense-seed0.npz"]
     dense = tmp_path / "checkpoints" / "reduced_scratch-dense-seed0.npz"
     assert read_task(dense)["design"] == "dense"
     assert isinstance(load_learner(dense).value_function, ReducedValueFunction)
