@@ -347,7 +347,7 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         action_row = self.bases[-1][action]
         moved_action = action_row if self.update_metrics is None or self.update_metrics[-1] is None else \
             self.update_metrics[-1] @ action_row
-        right = np.multiply.outer(firing.update_right, moved_action).ravel()
+        right = (firing.update_right[:, None] * moved_action).ravel()
         dger(scale, right, firing.update_left, a=self.core.reshape(firing.left.size, right.size).T, overwrite_a=True)
         self._patch_tables(firing, scale * moved_action)
         self.updates += 1
@@ -518,9 +518,11 @@ def _checked_metrics(metrics: Sequence[np.ndarray | None] | None,
 
 def _kron(vectors: Sequence[np.ndarray]) -> np.ndarray:
     """The Kronecker product of small vectors, (∏ len,) (the first index slowest, as in a C-order core)."""
-    product = np.ones(1)
-    for vector in vectors:
-        product = np.multiply.outer(product, vector).ravel()
+    if not vectors:
+        return np.ones(1)
+    product = vectors[0]
+    for vector in vectors[1:]:
+        product = (product[:, None] * vector).ravel()
     return product
 
 

@@ -15,6 +15,7 @@ than the full learner's, never smaller; the schedule still decays everywhere as 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -24,18 +25,31 @@ from fuzzy_q_ros.reduction.refinement import Refinement, refine_consequents
 
 
 class MarginalVisits:
-    """Per-mode marginal visit counts and their total (module docstring); ``shape`` (I_1, …, I_N, U)."""
+    """Per-mode marginal visit counts and their total (module docstring); ``shape`` (I_1, …, I_N, U).
+
+    The state modes' counts are stored stacked and zero-padded, (N, max I_n), so that an estimate and a visit are a
+    few array operations rather than a loop over the modes."""
 
     def __init__(self, shape: Sequence[int]) -> None:
-        self.counts = [np.zeros(int(size)) for size in shape]
+        self._sizes = tuple(int(size) for size in shape)
+        self._states = np.zeros((len(self._sizes) - 1, max(self._sizes[:-1], default=1)))
+        self._rows = np.arange(len(self._sizes) - 1)
+        self.actions = np.zeros(self._sizes[-1])
         self.total = 0.0
+
+    @property
+    def counts(self) -> list[np.ndarray]:
+        """c_n per mode, (I_n,): the state modes' (views), then the action's."""
+        return [self._states[mode, :size] for mode, size in enumerate(self._sizes[:-1])] + [self.actions]
 
     @classmethod
     def of_counts(cls, counts: np.ndarray) -> MarginalVisits:
         """The model of a full count tensor ``counts`` (I_1, …, I_N, U): its marginals and total."""
         model = cls(counts.shape)
-        model.counts = [counts.sum(axis=tuple(k for k in range(counts.ndim) if k != mode))
-                        for mode in range(counts.ndim)]
+        for mode in range(counts.ndim - 1):
+            model._states[mode, : counts.shape[mode]] = counts.sum(
+                axis=tuple(k for k in range(counts.ndim) if k != mode))
+        model.actions = counts.sum(axis=tuple(range(counts.ndim - 1)))
         model.total = float(counts.sum())
         return model
 
@@ -43,22 +57,30 @@ class MarginalVisits:
         """N̂(s, u) for the sparse memberships of s (lower set (N,), upper weights (N,)) and action u."""
         if self.total <= 0.0:
             return 0.0
-        estimate = self.counts[-1][action]
-        for counts, k, w in zip(self.counts[:-1], lower.tolist(), upper_weights.tolist(), strict=True):
-            estimate *= ((1.0 - w) * counts[k] + w * counts[k + 1]) / self.total
-        return float(estimate)
+        rows, states = self._rows, self._states
+        marginals = (1.0 - upper_weights) * states[rows, lower] + upper_weights * states[rows, lower + 1]
+        return float(self.actions[action]) * math.prod((marginals / self.total).tolist())
 
     def add(self, lower: np.ndarray, upper_weights: np.ndarray, action: int) -> None:
         """Count one visit of s with action u."""
-        for counts, k, w in zip(self.counts[:-1], lower.tolist(), upper_weights.tolist(), strict=True):
-            counts[k] += 1.0 - w
-            counts[k + 1] += w
-        self.counts[-1][action] += 1.0
+        self._states[self._rows, lower] += 1.0 - upper_weights
+        self._states[self._rows, lower + 1] += upper_weights
+        self.actions[action] += 1.0
         self.total += 1.0
 
     def refined(self, mode: int, refinement: Refinement) -> None:
         """State mode ``mode`` gained sets: its counts are interpolated like the consequents."""
-        self.counts[mode] = refine_consequents(self.counts[mode][:, None], 0, refinement)[:, 0]
+        counts = self.counts
+        counts[mode] = refine_consequents(counts[mode][:, None], 0, refinement)[:, 0]
+        self._sizes = tuple(c.size for c in counts)
+        self._stack(counts)
+
+    def _stack(self, counts: Sequence[np.ndarray]) -> None:
+        states = counts[:-1]
+        self._states = np.zeros((len(states), max((c.size for c in states), default=1)))
+        for mode, c in enumerate(states):
+            self._states[mode, : c.size] = c
+        self.actions = np.array(counts[-1], dtype=float)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """``visit_marginal_<k>`` per mode and ``visit_total``, for a checkpoint."""
@@ -68,7 +90,8 @@ class MarginalVisits:
         """Take back :meth:`arrays` (absent in checkpoints written before the model: no visits counted)."""
         if "visit_total" not in arrays:
             return
-        counts = [np.asarray(arrays[f"visit_marginal_{k}"], dtype=float) for k in range(len(self.counts))]
-        if [c.shape for c in counts] != [c.shape for c in self.counts]:
+        counts = [np.asarray(arrays[f"visit_marginal_{k}"], dtype=float) for k in range(len(self._sizes))]
+        if [c.shape for c in counts] != [(size,) for size in self._sizes]:
             raise FuzzyQError("visit marginals do not match the partitions")
-        self.counts, self.total = counts, float(arrays["visit_total"])
+        self._stack(counts)
+        self.total = float(arrays["visit_total"])
