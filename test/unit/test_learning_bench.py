@@ -1,7 +1,6 @@
-"""`fuzzy_q bench learning`: the fuzzy learners of the quick protocol in the real world (always), and the whole
-quick benchmark with its SB3 DQN baseline where the `bench` extra (SB3, CPU torch) is installed."""
+"""`fuzzy_q bench learning`: the fuzzy learners of the quick protocol in the real world (the whole quick benchmark
+is in test/e2e/test_learning_bench_quick.py)."""
 
-import importlib.util
 import math
 
 import pytest
@@ -11,8 +10,6 @@ from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.navigation.evaluation import evaluate
 from fuzzy_q_ros.navigation.state import StateDesign
 
-METRICS = ("success_full", "success_reduced_fixed", "success_reduced_adaptive", "params_full",
-           "params_reduced_adaptive", "success_dqn")
 FUZZY = ("full", "reduced_fixed", "reduced_adaptive")
 
 
@@ -51,25 +48,3 @@ def test_rank_adaptive_learner_grows_ranks_in_the_navigation_world(fuzzy_quick):
     assert any(rank > first for rank, first in zip(values["ranks"], start, strict=True))
     assert all(rank >= first for rank, first in zip(values["ranks"], start, strict=True))
     assert values["params"] <= budget
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
-                    reason="the DQN baseline needs the bench extra (SB3 and CPU torch): `make bench` installs it")
-def test_quick_benchmark_reports_every_metric_finite(tmp_path):
-    result = learning.run(quick=True, out=tmp_path)
-    metrics = result["metrics"]
-    for name in (*METRICS, *learning.TARGETS):
-        assert math.isfinite(metrics[name]), name
-    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
-        "full-default-seed0.npz", "reduced_scratch-default-seed0.npz", "reduced_scratch-dense-seed0.npz"]
-    runs = result["data"]["runs"]
-    assert set(result["data"]["compressed"]["runs"]) == {"full", "reduced_scratch", "dense"}
-    for name in (*FUZZY, "dqn"):
-        assert metrics[f"success_{name}"] == pytest.approx(
-            sum(runs[name][str(seed)]["success"] for seed in learning.SEEDS) / len(learning.SEEDS)), name
-    assert set(runs) == {*FUZZY, "dqn"}
-    for name, per_seed in runs.items():
-        assert sorted(per_seed) == [str(seed) for seed in learning.SEEDS], name
-    paths = learning.plot(result, tmp_path)
-    assert paths[0].stat().st_size > 10_000
