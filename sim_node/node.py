@@ -50,7 +50,8 @@ If the command of the current observation has not come for :data:`REPUBLISH_AFTE
 ``republished``), so a sample lost on the way (pushed out of a KEEP_LAST history by a flood) never deadlocks the
 lockstep; the learner answers a repeated observation it has answered by sending its command again.
 
-Counters: ``commands`` = ``accepted`` + every ``rejected_*``; in lockstep ``steps`` + ``episodes`` - 1 (the first
+Counters: ``samples`` counts the published pairs of ``/fuzzy_q/pose`` and ``/fuzzy_q/scan_sampled``; ``commands`` =
+``accepted`` + every ``rejected_*``; in lockstep ``steps`` + ``episodes`` - 1 (the first
 reset needs no command) = ``accepted`` + ``rejected_non_finite`` + ``rejected_out_of_range``.
 
 Parameters: every :class:`sim_node.world.WorldConfig` field under the same name and type, plus ``mode``,
@@ -105,7 +106,7 @@ REPUBLISH_LIMIT = 3
 """Times one observation is published again; after that the sim waits, and a stalled graph shows as such."""
 COUNTERS = ("commands", "accepted", "rejected_stale", "rejected_duplicate", "rejected_future", "rejected_malformed",
             "rejected_non_finite", "rejected_out_of_range", "clamped", "steps", "episodes", "goal", "collision",
-            "timeout", "republished")
+            "timeout", "republished", "samples")
 STANDARD_COUNTERS = ("ticks", "ticks_deferred", "resets", "rejected_reset", "goal_poses", "rejected_goal_pose",
                      "late_commands")
 """The counters of ``topics: standard`` besides :data:`COUNTERS`."""
@@ -381,6 +382,7 @@ class SimNode(Node):
         x, y, yaw = obs.pose
         self._pose_pub.publish(cv.encode_pose(x, y, yaw, stamp_ns))
         self._scan_sampled_pub.publish(scan if scan is not None else self._serialize_scan(obs, stamp_ns))
+        self.counters["samples"] += 1
 
     def advance(self, command: tuple[float, float, float]) -> None:
         """Apply one command: the next episode's reset after a terminal step, else one world step."""
@@ -431,9 +433,7 @@ class SimNode(Node):
         if self._clock_pub.get_subscription_count():
             self._clock_pub.publish(Clock(clock=cv.ns_to_stamp(stamp_ns)))
         if step % self.pose_every == 0 or terminated or truncated:
-            x, y, yaw = obs.pose
-            self._pose_pub.publish(cv.encode_pose(x, y, yaw, stamp_ns))
-            self._scan_sampled_pub.publish(scan)
+            self._publish_samples(obs, stamp_ns, scan)
 
     def on_second(self) -> None:
         """1 Hz: :meth:`republish` if due, publish the counters."""

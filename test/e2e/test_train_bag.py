@@ -1,8 +1,8 @@
 """`fuzzy_q train --bag` over real DDS: a short training records its topics into DIR/bag (rosbag2, MCAP) from the first
 step; rosbags' reader reads back exactly the messages each topic's subscribers received (the learner's step topics,
-the sim's commands, the monitor's topics, the episode and arena counts), the bag's /cmd_vel answers its /scan stamp
-for stamp, summary.json lists the bag, and `rerun mcap convert` turns it into a recording that `rerun rrd verify`
-accepts. An existing bag directory is refused before the run."""
+the sim's commands and its pose samples as it counted them, the monitor's reports, the episode and arena counts), the
+bag's /cmd_vel answers its /scan stamp for stamp, summary.json lists the bag, and `rerun mcap convert` turns it into
+a recording that `rerun rrd verify` accepts. An existing bag directory is refused before the run."""
 
 from __future__ import annotations
 
@@ -42,8 +42,8 @@ def test_a_training_bag_reads_back_with_the_published_counts(tmp_path: Path) -> 
     expected = {
         **{topic: learner[f"received {topic}"] for topic in (cv.SCAN_TOPIC, cv.GOAL_TOPIC, cv.STEP_TOPIC)},
         cv.CMD_VEL_TOPIC: sim["commands"], cv.ARENA_TOPIC: sim["episodes"], cv.EPISODE_TOPIC: learner["episodes"],
-        **{topic: monitor[f"accepted {topic}"] for topic in (cv.POSE_TOPIC, cv.SCAN_SAMPLED_TOPIC,
-                                                             cv.SINGULAR_VALUES_TOPIC, cv.REDUCTION_TOPIC)},
+        cv.POSE_TOPIC: sim["samples"], cv.SCAN_SAMPLED_TOPIC: sim["samples"],
+        **{topic: monitor[f"accepted {topic}"] for topic in (cv.SINGULAR_VALUES_TOPIC, cv.REDUCTION_TOPIC)},
     }
     assert sim["episodes"] == learner["episodes"] == EPISODES and sim["steps"] > 0
     bag = tmp_path / "bag"

@@ -33,7 +33,8 @@ from msg_tools import conversions as cv  # noqa: E402
 def test_a_child_that_dies_is_reported_and_the_others_stopped(tmp_path: Path) -> None:
     lease = reserve_domain()
     graph = Graph(
-        [NodeSpec.of("monitor_node", recording_path="", serve_web_viewer=False), NodeSpec.of("sim_node", mode="warp")],
+        [NodeSpec.of("monitor_node", recording_path=str(tmp_path / "monitor.rrd"), serve_web_viewer=False),
+         NodeSpec.of("sim_node", mode="warp")],
         tmp_path,
         lease.env(),
     )
