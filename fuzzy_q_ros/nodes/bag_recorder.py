@@ -251,6 +251,22 @@ def spin_in_batches(node: BagRecorder, period: float = BATCH_PERIOD_S) -> None:
         executor.shutdown()
 
 
+def close_and_report(node: BagRecorder | None, writer: Writer, output: Path) -> None:
+    """Destroy ``node`` (None: it never started), shut rclpy down and close the bag, then print the messages
+    written per topic and the topics not recorded, with the reason."""
+    counts = dict(node.counts) if node is not None else {}
+    skipped = dict(node.skipped) if node is not None else {}
+    if node is not None:
+        node.destroy_node()
+    rclpy.try_shutdown()
+    writer.close()
+    print(f"bag {output}: {sum(counts.values())} messages")
+    for topic in sorted(counts):
+        print(f"  {topic}: {counts[topic]}")
+    for topic, reason in sorted(skipped.items()):
+        print(f"  {topic}: not recorded ({reason})")
+
+
 def main(args: list[str] | None = None) -> None:
     """The recorder process of ``fuzzy_q train --bag``: ``--output DIR`` (a new bag directory), then the ROS
     arguments; records :data:`~msg_tools.conversions.topics.TRAINING_TOPICS` until SIGINT or SIGTERM, then closes the
@@ -273,14 +289,7 @@ def main(args: list[str] | None = None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        counts = dict(node.counts) if node is not None else {}
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        writer.close()
-    print(f"bag {output}: {sum(counts.values())} messages")
-    for topic in sorted(counts):
-        print(f"  {topic}: {counts[topic]}")
+        close_and_report(node, writer, output)
 
 
 if __name__ == "__main__":

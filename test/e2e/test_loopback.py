@@ -5,9 +5,6 @@ viewer answers on 127.0.0.1. Nothing is sent to any other address."""
 from __future__ import annotations
 
 import ipaddress
-import signal
-import subprocess
-import sys
 import time
 import urllib.request
 from pathlib import Path
@@ -36,16 +33,8 @@ def bound_addresses(root: psutil.Process) -> dict[str, set[str]]:
 
 @pytest.mark.slow
 @pytest.mark.timeout(RUN_TIMEOUT_S + 60)
-def test_no_socket_of_a_running_graph_listens_beyond_loopback(tmp_path: Path) -> None:
-    train = subprocess.Popen([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(tmp_path), "--steps",
-                              "100000", "--eval-episodes", "0", "--live-viewer", "--checkpoint-seconds", "0.5"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 90
-        while not (tmp_path / "checkpoint.npz").is_file():
-            assert train.poll() is None, train.communicate()[1][-3000:]
-            assert time.monotonic() < deadline, "training did not start"
-            time.sleep(0.1)
+def test_no_socket_of_a_running_graph_listens_beyond_loopback(tmp_path: Path, background_training) -> None:
+    with background_training(tmp_path, "--steps", "100000", "--live-viewer") as train:
         time.sleep(2.0)
         addresses = bound_addresses(psutil.Process(train.pid))
         assert len(addresses) >= 4, addresses
@@ -54,7 +43,4 @@ def test_no_socket_of_a_running_graph_listens_beyond_loopback(tmp_path: Path) ->
         assert not any(outside.values()), outside
         with urllib.request.urlopen("http://127.0.0.1:9090", timeout=10) as page:
             assert page.status == 200
-    finally:
-        train.send_signal(signal.SIGINT)
-        train.communicate(timeout=RUN_TIMEOUT_S)
     assert train.returncode == 130

@@ -4,10 +4,6 @@ reported 0 of one or the other)."""
 
 from __future__ import annotations
 
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import psutil
@@ -31,16 +27,9 @@ EXPECTED = {
 @pytest.mark.slow
 @pytest.mark.timeout(RUN_TIMEOUT_S + 60)
 def test_topic_info_reports_the_right_counts_every_time(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                        capsys: pytest.CaptureFixture[str]) -> None:
-    train = subprocess.Popen([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(tmp_path), "--steps",
-                              "1000000", "--eval-episodes", "0", "--checkpoint-seconds", "0.5"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 90
-        while not (tmp_path / "checkpoint.npz").is_file():
-            assert train.poll() is None, train.communicate()[1][-3000:]
-            assert time.monotonic() < deadline, "training did not start"
-            time.sleep(0.1)
+                                                        capsys: pytest.CaptureFixture[str],
+                                                        background_training) -> None:
+    with background_training(tmp_path, "--steps", "1000000") as train:
         child = psutil.Process(train.pid).children()[0]
         monkeypatch.setenv("ROS_DOMAIN_ID", child.environ()["ROS_DOMAIN_ID"])
         for name, value in middleware_env({}).items():
@@ -54,6 +43,3 @@ def test_topic_info_reports_the_right_counts_every_time(tmp_path: Path, monkeypa
             reports.append((topic, counts))
         assert reports == [(topic, EXPECTED[topic]) for topic, _ in reports], reports
         assert train.poll() is None, "the graph ran throughout"
-    finally:
-        train.send_signal(signal.SIGINT)
-        train.communicate(timeout=RUN_TIMEOUT_S)

@@ -53,7 +53,7 @@ def record(args: argparse.Namespace) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from fuzzy_q_ros.nodes.bag_recorder import BagRecorder, open_writer
+    from fuzzy_q_ros.nodes.bag_recorder import BagRecorder, close_and_report, open_writer
 
     output = args.output or Path(time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     writer = open_writer(output)
@@ -72,17 +72,7 @@ def record(args: argparse.Namespace) -> int:
     except ExternalShutdownException:
         pass
     finally:
-        counts = dict(node.counts) if node is not None else {}
-        skipped = dict(node.skipped) if node is not None else {}
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        writer.close()
-    print(f"bag {output}: {sum(counts.values())} messages")
-    for topic in sorted(counts):
-        print(f"  {topic}: {counts[topic]}")
-    for topic, reason in sorted(skipped.items()):
-        print(f"  {topic}: not recorded ({reason})")
+        close_and_report(node, writer, output)
     return 0
 
 
