@@ -6,7 +6,8 @@ falls silent."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
@@ -66,13 +67,25 @@ def runner(context: object, **params: object) -> EpisodeRunner:
     return EpisodeRunner(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
 
 
-def test_runs_the_requested_episodes_and_counts_only_their_outcomes(ros_context: object) -> None:
-    sim = ScriptedSim(ros_context)
-    node = runner(ros_context, first_seed=40, episodes=2)
-    executor = SingleThreadedExecutor(context=ros_context)
+@contextlib.contextmanager
+def against_a_scripted_sim(context: object, **params: object) -> Iterator[tuple[ScriptedSim, EpisodeRunner,
+                                                                                 SingleThreadedExecutor]]:
+    """A runner with ``params`` and a scripted sim on one executor, destroyed when the block ends."""
+    sim = ScriptedSim(context)
+    node = runner(context, **params)
+    executor = SingleThreadedExecutor(context=context)
     for each in (sim.node, node):
         executor.add_node(each)
     try:
+        yield sim, node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        sim.node.destroy_node()
+
+
+def test_runs_the_requested_episodes_and_counts_only_their_outcomes(ros_context: object) -> None:
+    with against_a_scripted_sim(ros_context, first_seed=40, episodes=2) as (sim, node, executor):
         spin_until(executor, node, lambda: sim.requests == [40], "the first request")
         sim.status("collision", 7, 12, tick=5)
         sim.reset(8, tick=3, goal=(9.0, 9.0))
@@ -101,25 +114,12 @@ def test_runs_the_requested_episodes_and_counts_only_their_outcomes(ros_context:
         assert result["success_rate"] == 0.5 and result["timeout_rate"] == 0.5 and result["seeds"] == [40, 41]
         assert node.counters["ignored /fuzzy_q/step: other episode"] == 1, "the other episode's goal"
         assert node.counters["requested"] == 2 and sim.requests == [40, 41]
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        sim.node.destroy_node()
 
 
 def test_a_silent_sim_is_a_stall_and_bad_parameters_are_refused(ros_context: object) -> None:
-    sim = ScriptedSim(ros_context)
-    node = runner(ros_context, episodes=3, stall_timeout=0.3)
-    executor = SingleThreadedExecutor(context=ros_context)
-    for each in (sim.node, node):
-        executor.add_node(each)
-    try:
+    with against_a_scripted_sim(ros_context, episodes=3, stall_timeout=0.3) as (sim, node, executor):
         spin_until(executor, node, lambda: node.finished, "the stall")
         assert node.phase == "stalled" and node.outcomes == [] and sim.requests == [1_000_000]
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        sim.node.destroy_node()
     for params, named in (({"stall_timeout": 0.0}, "stall_timeout"), ({"episodes": 0}, "episodes"),
                           ({"odom_frame": ""}, "odom_frame")):
         with pytest.raises(FuzzyQError, match=named):
