@@ -308,7 +308,8 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
             firing.left, firing.right = _kron(firing.reduced[:head]), _kron(firing.reduced[head:])
             firing.update_left, firing.update_right = firing.left, firing.right
             if self.update_metrics is not None:
-                moved = [v if m is None else m @ v for v, m in zip(firing.reduced, self.update_metrics, strict=False)]
+                moved = [v if m is None else m @ v
+                         for v, m in zip(firing.reduced, self.update_metrics[:-1], strict=True)]
                 firing.update_left, firing.update_right = _kron(moved[:head]), _kron(moved[head:])
             firing.version = self.version
         return firing.reduced
@@ -376,11 +377,11 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         core, bases = orthonormalise(refined.core, refined.bases)
         self.core = np.ascontiguousarray(core)
         self.bases = list(bases)
+        change = bases[mode].T @ refined.bases[mode]
         if self.sketch is not None:
             interpolated = refine_consequents(self.sketch.sketches[mode], 0, refinement)
             self.sketch.refined(mode, interpolated, bases[mode])
         elif self.track_residuals:
-            change = bases[mode].T @ refined.bases[mode]
             for other in range(len(self.bases)):
                 if other != mode:
                     self._residuals[other] = self._transform_residual(other, mode, change)
@@ -390,7 +391,6 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
             self._residuals[mode] = np.zeros((self.shape[mode], 0))
         self.visit_counts.refined(mode, refinement)
         if self.update_metrics is not None and self.update_metrics[mode] is not None:
-            change = bases[mode].T @ refined.bases[mode]
             self.update_metrics[mode] = change @ self.update_metrics[mode] @ change.T
         self.max_ranks = tuple(size if k == mode else rank for k, (rank, size) in
                                enumerate(zip(self.max_ranks, self.shape, strict=True)))

@@ -177,26 +177,35 @@ class ResidualTracking:
 
     def _grow(self, mode: int, norm: float) -> bool:
         """Add the dominant direction of R_mode to U_mode, absorb R_mode along it into the core (True if grown)."""
-        residual, basis = self._residuals[mode], self.bases[mode]
+        residual = self._residuals[mode]
         _, vectors = np.linalg.eigh(residual @ residual.T)
-        direction = vectors[:, -1]
-        for _ in range(2):
-            direction = direction - basis @ (basis.T @ direction)
-        length = float(np.linalg.norm(direction))
-        if length <= 1e-8:
+        direction = unit_outside(vectors[:, -1], self.bases[mode])
+        if direction is None:
             return False
-        direction /= length
         coefficients = direction @ residual
         other_shape = [rank for k, rank in enumerate(self.ranks) if k != mode]
-        new_slice = np.moveaxis(coefficients.reshape(1, *other_shape), 0, mode)
-        self.core = np.concatenate([self.core, new_slice], axis=mode)
-        self.bases[mode] = np.column_stack([basis, direction])
-        self._extend_metric(mode)
+        self._append_direction(mode, direction, np.moveaxis(coefficients.reshape(1, *other_shape), 0, mode), norm)
         self._residuals[mode] = residual - np.outer(direction, coefficients)
         embed = np.eye(self.ranks[mode], self.ranks[mode] - 1)
         for other in range(len(self.bases)):
             if other != mode:
                 self._residuals[other] = self._transform_residual(other, mode, embed)
+        return True
+
+    def _append_direction(self, mode: int, direction: np.ndarray, core_slice: np.ndarray, norm: float) -> None:
+        """Mode ``mode`` grows by the unit column ``direction`` (orthogonal to U_mode), the core by ``core_slice``
+        (one more index along ``mode``), its update metric by 1 on the diagonal; the growth is recorded."""
+        self.core = np.ascontiguousarray(np.concatenate([self.core, core_slice], axis=mode))
+        self.bases[mode] = np.column_stack([self.bases[mode], direction])
+        self._extend_metric(mode)
         self.version += 1
         self.growths.append(RankGrowth(self.updates, mode, self.ranks[mode], norm))
-        return True
+
+
+def unit_outside(direction: np.ndarray, basis: np.ndarray) -> np.ndarray | None:
+    """``direction`` (I,) without its part in span(``basis``) (I, r), orthogonalised twice for rounding and
+    normalised; None when nothing is left outside the span."""
+    for _ in range(2):
+        direction = direction - basis @ (basis.T @ direction)
+    length = float(np.linalg.norm(direction))
+    return direction / length if length > 1e-8 else None

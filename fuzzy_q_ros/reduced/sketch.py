@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.reduced.residuals import RankGrowth
+from fuzzy_q_ros.reduced.residuals import unit_outside
 
 SIGNS = np.array([-1.0, 1.0])
 """The entries of the test matrices."""
@@ -101,11 +101,7 @@ class ResidualSketch:
         """The unit vector (I_n,) that growth of ``mode`` adds: the dominant left singular vector of Y_mode,
         orthogonalised against ``basis`` (I_n, r_n); None when nothing is left outside its span."""
         left, _, _ = np.linalg.svd(self.sketches[mode], full_matrices=False)
-        direction = left[:, 0]
-        for _ in range(2):
-            direction = direction - basis @ (basis.T @ direction)
-        length = float(np.linalg.norm(direction))
-        return direction / length if length > 1e-8 else None
+        return unit_outside(left[:, 0], basis)
 
     def grow(self, mode: int, direction: np.ndarray) -> None:
         """Mode ``mode`` gained the basis column ``direction``: Y_mode loses its component along it and the test
@@ -176,12 +172,8 @@ class SketchedGrowth:
             return False
         shape = list(self.core.shape)
         shape[mode] = 1
-        self.core = np.ascontiguousarray(np.concatenate([self.core, np.zeros(shape)], axis=mode))
-        self.bases[mode] = np.column_stack([self.bases[mode], direction])
-        self._extend_metric(mode)
+        self._append_direction(mode, direction, np.zeros(shape), norm)
         self.sketch.grow(mode, direction)
-        self.version += 1
-        self.growths.append(RankGrowth(self.updates, mode, self.ranks[mode], norm))
         return True
 
     def _sketch_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
