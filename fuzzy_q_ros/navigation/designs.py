@@ -69,9 +69,10 @@ class ScratchRecipe:
     step_size: float
     """α of eq. 7 at the first step."""
     step_size_schedule: str
-    """``constant`` or ``steps`` (:class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig`)."""
+    """``constant``, ``steps`` or ``visits`` (in the reduced form the rank-one visit model,
+    :mod:`fuzzy_q_ros.reduced.visits`; :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig`)."""
     step_size_exponent: float
-    """Decay exponent of the ``steps`` schedule."""
+    """Decay exponent of the ``steps`` and ``visits`` schedules."""
     step_size_horizon: int
     """Horizon of the ``steps`` schedule (learning steps)."""
     steps: int
@@ -97,21 +98,25 @@ RECIPES: dict[str, ScratchRecipe] = {
 """The recipe of each named design."""
 
 
+def coarse_partitions(recipe: ScratchRecipe) -> list[RuspiniPartition] | None:
+    """The partitions (state modes, then the action) of the design whose function class ``recipe`` starts in, or
+    None when it starts on polynomials of its own design's centres."""
+    if recipe.coarse is None:
+        return None
+    within = DESIGNS[recipe.coarse]
+    return [*within.partitions(), RuspiniPartition(within.action_angles)]
+
+
 def scratch_learner(name: str, steps: int, seed: int, recipe: ScratchRecipe | None = None,
                     **overrides: object) -> FuzzyQLearner:
     """A learner on the reduced form of design ``name`` from scratch, by its recipe (or ``recipe``), with
     :func:`~fuzzy_q_ros.navigation.defaults.learner_config`'s exploration for ``steps`` steps and ``overrides``
     of the learner's configuration; the full tensor is never allocated."""
     design, recipe = design_named(name), recipe or RECIPES[name]
-    partitions, actions = design.partitions(), RuspiniPartition(design.action_angles)
     growing = recipe.growth_threshold is not None
-    coarse = None
-    if recipe.coarse is not None:
-        within = design_named(recipe.coarse)
-        coarse = [*within.partitions(), RuspiniPartition(within.action_angles)]
     value_function = ReducedValueFunction.from_scratch(
-        partitions, actions, recipe.ranks, growth_threshold=recipe.growth_threshold,
-        max_parameters=recipe.max_parameters, track_residuals=growing, residual_sketch=recipe.residual_sketch,
-        coarse=coarse)
+        design.partitions(), RuspiniPartition(design.action_angles), recipe.ranks,
+        growth_threshold=recipe.growth_threshold, max_parameters=recipe.max_parameters, track_residuals=growing,
+        residual_sketch=recipe.residual_sketch, coarse=coarse_partitions(recipe))
     config: FQLConfig = learner_config(steps, seed, **{**recipe.step_size_parameters(), **overrides})
     return FuzzyQLearner(value_function, config)

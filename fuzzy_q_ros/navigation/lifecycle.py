@@ -63,7 +63,7 @@ from fuzzy_q_ros.navigation.defaults import (
     RULE_BASES,
     learner_config,
 )
-from fuzzy_q_ros.navigation.designs import DESIGNS, RECIPES, full_consequents
+from fuzzy_q_ros.navigation.designs import DESIGNS, RECIPES, coarse_partitions, full_consequents
 from fuzzy_q_ros.navigation.evaluation import require_robot
 from fuzzy_q_ros.navigation.metrics import EpisodeStats
 from fuzzy_q_ros.navigation.state import StateDesign
@@ -398,11 +398,7 @@ class RuleBaseLifecycle:
         (:data:`~fuzzy_q_ros.navigation.designs.RECIPES`)."""
         design, ranks = self.design, self.settings.reduction_ranks
         name = design_name(design)
-        coarse_name = RECIPES[name].coarse if name is not None else None
-        coarse = None
-        if coarse_name is not None:
-            within = DESIGNS[coarse_name]
-            coarse = [*within.partitions(), RuspiniPartition(within.action_angles)]
+        coarse = coarse_partitions(RECIPES[name]) if name is not None else None
         modes = design.n_dimensions + 1
         if len(ranks) != modes:
             raise FuzzyQError(f"reduction_ranks: {len(ranks)} ranks for the {modes} modes of this design "
