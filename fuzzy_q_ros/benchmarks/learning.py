@@ -320,10 +320,11 @@ def _plot_compressed(data: dict, metrics: dict, out_dir: Path) -> Path:
 
     labels = {"full": "full, default design", "reduced_scratch": "reduced from scratch, default design",
               "dense": "reduced from scratch, dense design"}
+    greedy = {"full": "full_success_random6", "reduced_scratch": "success_reduced_scratch",
+              "dense": "dense_success_random6"}
     figure, axis = plt.subplots(figsize=(8, 4.5))
     for colour, (name, runs) in zip(("C0", "C2", "C4"), data["runs"].items(), strict=False):
-        success = metrics.get("full_success_random6" if name == "full" else
-                              "success_reduced_scratch" if name == "reduced_scratch" else "dense_success_random6")
+        success = metrics[greedy[name]]
         for seed, run_data in runs.items():
             curve = np.asarray(run_data["curve"], dtype=float).reshape(-1, 2)
             label = f"{labels[name]}: greedy {success:.3f}, {int(run_data['params']):,} params"

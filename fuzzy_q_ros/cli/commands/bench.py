@@ -4,6 +4,7 @@ write results."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import tempfile
 from pathlib import Path
@@ -41,9 +42,10 @@ def run_one(module, quick: bool, checkpoint: Path | None = None, design: str | N
         options["checkpoint"] = checkpoint
     if getattr(module, "TAKES_DESIGN", False):
         options["design"] = design
-    with tempfile.TemporaryDirectory(prefix="fuzzy_q_bench_") as scratch:
+    with contextlib.ExitStack() as stack:
         if getattr(module, "WRITES_CHECKPOINTS", False):
-            options["out"] = out if out is not None else Path(scratch)
+            options["out"] = out if out is not None else Path(
+                stack.enter_context(tempfile.TemporaryDirectory(prefix="fuzzy_q_bench_")))
         result = module.run(quick, **options)
     return {
         "name": module.NAME,
