@@ -316,6 +316,10 @@ def test_learner_node_takes_any_step_message_and_counts_each(ros_context: object
                 harness.send(publishers[topic], topic, build(base()), taken)
 
         feed()
+        absurd_reward = (("episode", "0"), ("step", "1"), ("reward", repr(1e308)), ("terminated", "0"),
+                         ("truncated", "0"))
+        harness.send(publishers[cv.STEP_TOPIC], cv.STEP_TOPIC, cdr.diagnostic_array(
+            *stamp_of(base(), 0), "", [cdr.StatusFields(0, "sim_node/step", "running", "", absurd_reward)]), taken)
         counters = node.counters
         for topic in topics:
             assert harness.sent[topic] >= PER_TOPIC, topic
@@ -325,7 +329,7 @@ def test_learner_node_takes_any_step_message_and_counts_each(ros_context: object
                                                        "filed"))
         rejected = sum(count for key, count in counters.items() if key.startswith("rejected "))
         assert received == settled + rejected, f"every message counted once: {dict(counters)}"
-        assert counters["rejected /fuzzy_q/step: reward out of range"] > 0
+        assert counters["rejected /fuzzy_q/step: reward out of range"] > 0, "at least the well-formed 1e308"
         assert counters["future"] > 0 and counters["rejected /scan: malformed"] > 0, dict(counters)
         assert np.all(np.isfinite(node.lifecycle.learner.value_function.q)), "no absurd value reached Q"
         node.publish_diagnostics()
