@@ -37,6 +37,10 @@ HEADINGS = 16
 """Robot-frame headings of DQN on the raw observation (as many as the fuzzy learner's actions)."""
 CALIBRATION_STEPS = 2000
 """Steps a wall-clock run first times to learn its rate."""
+budget_clock = time.process_time
+"""The clock a wall-clock budget is counted on: the trial process's CPU time (all its threads; torch has one). On a
+dedicated core it equals the wall time; on a shared machine it keeps a peer's budget from shrinking with whatever
+else runs there."""
 ZOO: dict[str, dict[str, Any]] = {
     "dqn": {"learning_rate": 8.8e-4, "batch_size": 32, "buffer_size": 1_000_000, "learning_starts": 0,
             "gamma": 0.99, "target_update_interval": 10_000, "train_freq": 16, "gradient_steps": -1,
@@ -120,9 +124,9 @@ class Features(gymnasium.Wrapper):
 def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wall_seconds: float,
                        world: WorldConfig, eval_episodes: int, eval_seed: int) -> dict[str, Any]:
     """Train ``peer`` on ``observation`` for ``steps`` environment steps, or, with ``wall_seconds`` > 0, for as many
-    as fit in that wall time (measured on :data:`CALIBRATION_STEPS` steps first, so that the schedules of the
-    peer, e.g. DQN's exploration, span the run it gets; the wall time also stops it), then act greedily on the
-    worlds of seeds ``eval_seed + i``; returns the measured fields."""
+    as fit in that time on :data:`budget_clock` (measured on :data:`CALIBRATION_STEPS` steps first, so that the
+    schedules of the peer, e.g. DQN's exploration, span the run it gets; the budget also stops it), then act
+    greedily on the worlds of seeds ``eval_seed + i``; returns the measured fields."""
     if peer not in PEERS:
         raise FuzzyQError(f"peer must be one of {PEERS}, got {peer!r}")
     import torch
@@ -130,14 +134,15 @@ def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wa
 
     torch.set_num_threads(1)
     began = time.perf_counter()
+    budget_began = budget_clock()
     if wall_seconds:
         probe, probe_env = _model(peer, observation, world, seed)
-        started = time.perf_counter()
+        started = budget_clock()
         probe.learn(total_timesteps=CALIBRATION_STEPS)
-        rate = probe.num_timesteps / (time.perf_counter() - started)
+        rate = probe.num_timesteps / (budget_clock() - started)
         probe_env.close()
-        steps = max(CALIBRATION_STEPS, int(rate * (wall_seconds - (time.perf_counter() - began))))
-        began = time.perf_counter()
+        steps = max(CALIBRATION_STEPS, int(rate * (wall_seconds - (budget_clock() - budget_began))))
+        began, budget_began = time.perf_counter(), budget_clock()
     model, env = _model(peer, observation, world, seed)
     curve: list[tuple[int, float]] = []
     outcomes: list[bool] = []
@@ -150,10 +155,11 @@ def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wa
                     if len(outcomes) % 20 == 0:
                         recent = outcomes[-200:]
                         curve.append((int(self.num_timesteps), sum(recent) / len(recent)))
-            return not (wall_seconds and time.perf_counter() - began >= wall_seconds)
+            return not (wall_seconds and budget_clock() - budget_began >= wall_seconds)
 
     model.learn(total_timesteps=steps, callback=Budget())
     train_seconds = time.perf_counter() - began
+    train_cpu_seconds = budget_clock() - budget_began
     learned = int(model.num_timesteps)
     env.close()
     evaluation = environment(observation, peer, world, seed)
@@ -172,6 +178,7 @@ def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wa
     return {"success_rate": results.count("goal") / count, "collision_rate": results.count("collision") / count,
             "timeout_rate": results.count("timeout") / count, "stored_parameters": int(stored),
             "learned_steps": learned, "episodes": len(outcomes), "train_seconds": train_seconds,
+            "train_cpu_seconds": train_cpu_seconds,
             "seconds": time.perf_counter() - began, "curve": curve[:: max(1, math.ceil(len(curve) / 50))],
             "host": socket.gethostname(), "worker_pid": os.getpid()}
 

@@ -155,6 +155,9 @@ class TrialResult:
     episodes: int
     """Training episodes."""
     train_seconds: float
+    """Wall time of the training."""
+    train_cpu_seconds: float
+    """CPU time of the trial process during the training (the clock of a peer's wall-clock budget)."""
     seconds: float
     """Wall time of the whole trial (training, reduction, evaluation)."""
     curve: list[tuple[int, float]]
@@ -179,8 +182,10 @@ def run_trial(trial: Trial) -> TrialResult:
                                       eval_episodes=trial.eval_episodes, eval_seed=trial.eval_seed)
         return TrialResult(trial.trial_id, trial.parameters(), **measured)
     design = trial.state_design()
+    cpu_began = time.process_time()
     trained = train(TrainConfig(steps=trial.steps, seed=trial.seed, world=world, design=design, fql=trial.fql(),
                                 curve_every=CURVE_EVERY))
+    train_cpu_seconds = time.process_time() - cpu_began
     learner = trained.learner
     if trial.learner == "reduced":
         rule_base = learner.value_function
@@ -195,7 +200,7 @@ def run_trial(trial: Trial) -> TrialResult:
     curve = [(int(point["global_step"]), float(point["success_rate"])) for point in trained.curve[::every]]
     return TrialResult(trial.trial_id, trial.parameters(), result.success_rate, result.collision_rate,
                        result.timeout_rate, int(stored), trained.steps, trained.episodes, trained.seconds,
-                       time.perf_counter() - began, curve, socket.gethostname(), os.getpid())
+                       train_cpu_seconds, time.perf_counter() - began, curve, socket.gethostname(), os.getpid())
 
 
 def expand(spec: Mapping[str, Any]) -> list[Trial]:

@@ -30,7 +30,7 @@ from fuzzy_q_ros.navigation.trial import Trial, run_trial
 RESULTS = "trials.jsonl"
 TABLE = "trials.csv"
 METRICS = ("success_rate", "collision_rate", "timeout_rate", "stored_parameters", "learned_steps", "episodes",
-           "train_seconds", "seconds", "host", "worker_pid")
+           "train_seconds", "train_cpu_seconds", "seconds", "host", "worker_pid")
 """The measured columns of ``trials.csv``, after ``trial_id`` and ``status`` and before the parameters."""
 
 

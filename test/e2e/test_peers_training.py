@@ -16,3 +16,13 @@ def test_each_peer_trains_and_is_evaluated_on_the_held_out_worlds(peer: str) -> 
     result = run_trial(Trial(learner=peer, steps=1000, eval_episodes=3, seed=0))
     assert result.learned_steps >= 1000 and result.stored_parameters > 0
     assert result.success_rate + result.collision_rate + result.timeout_rate == pytest.approx(1.0)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
+                    reason="the peers need the bench extra (SB3 and CPU torch): `make bench` installs it")
+def test_a_wall_clock_budget_stops_a_peer_on_the_trial_process_cpu_time() -> None:
+    budget = 4.0
+    result = run_trial(Trial(learner="ppo", steps=10**7, wall_seconds=budget, eval_episodes=1, seed=0))
+    assert 0 < result.learned_steps < 10**7, "the budget, not the step count, ended the training"
+    assert budget / 2 <= result.train_cpu_seconds <= budget + 1, "calibration and training share the budget"
+    assert result.train_cpu_seconds <= result.train_seconds * 1.5, "one torch thread: CPU time tracks wall time"
