@@ -5,6 +5,7 @@ policy_node:
     policy: "learned"             # learned (greedy on checkpoint) | straight (head for the goal: checks the plumbing)
     checkpoint: ""                # the trained checkpoint (full or reduced); required by the learned policy
     drive: "omni"                 # the robot the checkpoint was trained for: omni: (vx, vy) in base_link | diff_drive: (v, w), turn-then-drive
+    state_design: "checkpoint"    # checkpoint: the sets below come from the checkpoint | parameters: given here, checked against it
     stamped: false                # /cmd_vel as TwistStamped (diff_drive_controller on Jazzy) instead of Twist
     trigger: "timer"              # timer: decide every control_period | scan: decide on every received scan
     control_period: 0.1           # s on the node clock (sim time under use_sim_time)
@@ -17,7 +18,7 @@ policy_node:
     odom_frame: "odom"            # header.frame_id that /odom and /goal_pose must carry
     robot_frame: "base_link"      # header.frame_id of a TwistStamped command
     latency_window: 1000          # decisions of the decision-latency percentiles on /diagnostics
-    sectors: 8                    # the state design: must match the checkpoint's partitions
+    sectors: 8                    # the state design's sets (state_design: parameters); a value away from its default must match the checkpoint's
     clearance_centres: [0.0, 0.4, 1.5]
     distance_centres: [0.0, 0.3, 1.0, 3.0]
     memory: true

@@ -16,6 +16,10 @@ greedily on a checkpoint and maps the chosen heading to the robot's command, wit
   the policy treats space it cannot see as blocked and does not head into it).
 * **Goal.** Bearing and distance of the goal position in the robot frame, from the odometry pose
   ``(x, y, yaw)`` and the goal ``(x, y)`` in the same frame.
+* **State design.** The sets of the sectors, the goal distance, the memory and the actions are the checkpoint's
+  (``state_design: checkpoint``, the default: a checkpoint of ``fuzzy_q train --robot diff_drive`` needs no design
+  parameter), or the design parameters' (``parameters``, checked against the checkpoint). The robot's own
+  quantities (radius, speed and yaw-rate limits, control period) are always the parameters'.
 * **Memory.** The previous commanded heading, as in the learner (diff_drive: the part of it still to turn to); a new
   goal starts a new episode (memory 0; diff_drive: the robot's own heading).
 * **Commands.** The mapping the checkpoint was trained with (``drive``, the robot the checkpoint names, see
@@ -43,8 +47,8 @@ from fuzzy_q_ros.core.checkpoint import load_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.defaults import POLICIES, ROBOT_NAMES
-from fuzzy_q_ros.navigation.evaluation import require_robot
-from fuzzy_q_ros.navigation.state import TWO_PI, StateBuilder, StateDesign, wrap
+from fuzzy_q_ros.navigation.evaluation import design_of, require_robot
+from fuzzy_q_ros.navigation.state import PARTITION_FIELDS, TWO_PI, StateBuilder, StateDesign, wrap
 from sim_node.world import WorldConfig
 
 DRIVES = ROBOT_NAMES
@@ -54,6 +58,10 @@ FROM_SETTINGS = {"max_speed": "max_linear_speed", "robot": "drive", "max_yaw_rat
 """The :class:`StateDesign` fields the policy node takes from its :class:`DriveSettings` (design field -> setting)."""
 TRIGGERS = ("timer", "scan")
 """When the policy decides: every ``control_period`` on the node clock, or on every received scan."""
+STATE_DESIGNS = ("checkpoint", "parameters")
+"""Where the learned policy's partitions (:data:`~fuzzy_q_ros.navigation.state.PARTITION_FIELDS`) come from: the
+checkpoint's own (a parameter set away from its default must agree with them), or the parameters (which must
+match the checkpoint)."""
 GOAL_STATUSES = ("idle", "active", "reached", "stale_input")
 """What the policy is doing: no goal, driving to it, at it, or stopped because an input is missing or old."""
 _EDGE = 1e-9
@@ -71,6 +79,9 @@ class DriveSettings:
     drive: str = "omni"
     """The robot the checkpoint was trained for (it must name it): ``omni`` ((vx, vy) in base_link) or
     ``diff_drive`` ((v, ω), turn-then-drive)."""
+    state_design: str = "checkpoint"
+    """:data:`STATE_DESIGNS`: ``checkpoint`` takes the sets of the state and the actions from the checkpoint;
+    ``parameters`` takes them from the design parameters. The straight policy uses the parameters."""
     stamped: bool = False
     """Publish ``/cmd_vel`` as ``geometry_msgs/TwistStamped`` (diff_drive_controller on Jazzy) instead of Twist."""
     trigger: str = "timer"
@@ -98,7 +109,8 @@ class DriveSettings:
     """Decisions of the decision-latency percentiles on ``/diagnostics``, >= 1."""
 
     def __post_init__(self) -> None:
-        for name, choices in (("policy", POLICIES), ("drive", DRIVES), ("trigger", TRIGGERS)):
+        for name, choices in (("policy", POLICIES), ("drive", DRIVES), ("trigger", TRIGGERS),
+                              ("state_design", STATE_DESIGNS)):
             if getattr(self, name) not in choices:
                 raise FuzzyQError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
         if self.policy == "learned" and not self.checkpoint:
@@ -224,6 +236,28 @@ def sector_state(beams: Beams, goal_bearing: float, sectors: int, robot_radius: 
     return clearances
 
 
+def checkpoint_partitions(design: StateDesign, value_function: object) -> StateDesign:
+    """``design`` with the :data:`~fuzzy_q_ros.navigation.state.PARTITION_FIELDS` the ``value_function``'s
+    partitions describe (``state_design: checkpoint``); FuzzyQError when one of them is set in ``design`` away from
+    its default and differs from the value function's (a parameter given by hand that the checkpoint contradicts)."""
+    found = design_of(value_function)
+    default = StateDesign()
+    for name in PARTITION_FIELDS:
+        given, theirs = getattr(design, name), getattr(found, name)
+        if not _same(given, getattr(default, name)) and not _same(given, theirs):
+            raise FuzzyQError(f"parameter {name} is {list(given) if isinstance(given, tuple) else given} but the "
+                              f"checkpoint's design has {list(theirs) if isinstance(theirs, tuple) else theirs}: "
+                              "leave it at its default (state_design: checkpoint) or give the checkpoint's")
+    return dataclasses.replace(design, **{name: getattr(found, name) for name in PARTITION_FIELDS})
+
+
+def _same(a: object, b: object) -> bool:
+    """Equal design values (tuples of centres to 1e-9)."""
+    if isinstance(a, tuple) and isinstance(b, tuple) and len(a) == len(b):
+        return bool(np.allclose(a, b, rtol=0.0, atol=1e-9))
+    return a == b
+
+
 def clamp_command(command: tuple[float, float, float], settings: DriveSettings) -> tuple[float, float, float]:
     """``command`` with its planar speed scaled down to ``max_linear_speed`` (direction kept) and its yaw rate
     clipped to ``max_angular_speed``."""
@@ -241,8 +275,9 @@ class DrivingPolicy:
     ----------
     settings : DriveSettings
     design : StateDesign
-        Must match the checkpoint's partitions, and its robot the checkpoint's and ``settings.drive``; its
-        ``max_speed`` is ``settings.max_linear_speed``.
+        Its robot must be the checkpoint's and ``settings.drive``, its ``max_speed`` is
+        ``settings.max_linear_speed``; its partitions are replaced by the checkpoint's (``state_design:
+        checkpoint``, :func:`checkpoint_partitions`) or must match them (``parameters``).
     learner : FuzzyQLearner, optional
         The learner to act with; by default the one in ``settings.checkpoint`` (``None`` for the straight policy).
     """
@@ -254,10 +289,11 @@ class DrivingPolicy:
             if learner is None:
                 learner = load_learner(settings.checkpoint)
                 require_robot(settings.checkpoint, settings.drive)
+            if settings.state_design == "checkpoint":
+                design = checkpoint_partitions(design, learner.value_function)
             if not design.matches(learner.value_function):
                 raise FuzzyQError(f"checkpoint {settings.checkpoint}: its partitions do not match the state design "
-                                  "parameters (sectors, clearance_centres, distance_centres, memory, "
-                                  "memory_centres, actions)")
+                                  f"parameters ({', '.join(PARTITION_FIELDS)})")
         else:
             learner = None
         self.settings, self.design, self.learner = settings, design, learner

@@ -138,6 +138,11 @@ class StateDesign:
                 and action == RuspiniPartition(self.action_angles))
 
 
+PARTITION_FIELDS = ("sectors", "clearance_centres", "distance_centres", "memory", "memory_centres", "actions")
+"""The :class:`StateDesign` fields that fix the rule base's sets (what :meth:`StateDesign.matches` compares); the
+others are the robot's (radius, speed, yaw rate, control period)."""
+
+
 def sector_clearances(ranges: np.ndarray, angles: np.ndarray, goal_bearing: float, sectors: int,
                       robot_radius: float) -> np.ndarray:
     """The S goal-aligned sector clearances (m), shape (S,), from K rays ``ranges`` (K,) at ``angles`` (K,) rad.

@@ -85,9 +85,15 @@ class PolicyNode(Node):
         self.set_status("idle")
         kind = "straight for the goal" if self.policy.learner is None else \
             f"greedily on the {self.policy.learner.value_function.checkpoint_kind} rule base of {settings.checkpoint}"
+        d = self.policy.design
         self.get_logger().info(f"driving the {settings.drive} robot {kind}; /cmd_vel as "
                                f"{'TwistStamped' if settings.stamped else 'Twist'}, every "
-                               f"{settings.control_period} s ({settings.trigger})")
+                               f"{settings.control_period} s ({settings.trigger}); state design "
+                               f"({settings.state_design if self.policy.learner is not None else 'parameters'}): "
+                               f"{d.sectors} sectors, clearance {list(d.clearance_centres)} m, distance "
+                               f"{list(d.distance_centres)} m, memory "
+                               f"{[round(c, 4) for c in d.memory_centres] if d.memory else 'none'}, "
+                               f"{d.actions} actions")
 
     def now(self) -> float:
         """The node clock in seconds (sim time under ``use_sim_time``)."""

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -206,9 +207,35 @@ def test_settings_and_parameters() -> None:
                       ("odom_frame", "")):
         with pytest.raises(FuzzyQError, match=name):
             DriveSettings(policy="straight", **{name: bad})
+    with pytest.raises(FuzzyQError, match="state_design"):
+        DriveSettings(checkpoint="x.npz", state_design="guess")
     mismatched = FuzzyQLearner(StateDesign(actions=8).rule_base(), FQLConfig())
     with pytest.raises(FuzzyQError, match="do not match"):
-        DrivingPolicy(DriveSettings(checkpoint="x.npz"), StateDesign(), learner=mismatched)
+        DrivingPolicy(DriveSettings(checkpoint="x.npz", state_design="parameters"), StateDesign(), learner=mismatched)
+
+
+def test_the_state_design_comes_from_the_checkpoint() -> None:
+    """``state_design: checkpoint`` (the default): the diff_drive design's sets from its rule base while every
+    design parameter is at its default; the robot's own quantities stay the parameters'; a parameter set by hand
+    that the checkpoint contradicts is refused, one that agrees is accepted."""
+    from fuzzy_q_ros.navigation.defaults import robot_settings
+
+    world, trained = robot_settings("diff_drive")
+    learner = FuzzyQLearner(trained.rule_base(), FQLConfig())
+    settings_ = DriveSettings(checkpoint="in memory", drive="diff_drive", max_linear_speed=world.max_speed,
+                              max_angular_speed=world.max_yaw_rate, control_period=world.control_period)
+    values = {**policy_node_parameters(), **dataclasses.asdict(settings_), "robot_radius": world.robot_radius}
+    _, given = split_parameters(values)
+    assert not given.matches(learner.value_function), "the defaults are the omni design's"
+    policy = DrivingPolicy(settings_, given, learner=learner)
+    assert policy.design == trained
+    agreeing = split_parameters({**values, "memory_centres": list(trained.memory_centres)})[1]
+    assert DrivingPolicy(settings_, agreeing, learner=learner).design == trained
+    contradicting = split_parameters({**values, "clearance_centres": [0.0, 0.3, 1.0]})[1]
+    with pytest.raises(FuzzyQError, match=re.escape("clearance_centres is [0.0, 0.3, 1.0] but the checkpoint's")):
+        DrivingPolicy(settings_, contradicting, learner=learner)
+    with pytest.raises(FuzzyQError, match="do not match"):
+        DrivingPolicy(dataclasses.replace(settings_, state_design="parameters"), given, learner=learner)
 
 
 def test_same_commands_as_the_lockstep_agent_on_the_simulators_observations() -> None:
