@@ -1,11 +1,13 @@
 """The fuzzy learners beside tuned peers on the same task, through the sweep runner (`fuzzy_q sweep`, Ray).
 
-Protocol (:data:`FULL`): the fuzzy learner (full rule base, and its HOSVD at the default ranks) for the default
-300,000 steps on 5 training seeds; SB3 DQN, PPO and TD3 with RL Baselines3 Zoo hyper-parameters
-(:mod:`fuzzy_q_ros.navigation.peers`), each on the fuzzy learner's features and on the raw observation, on 3
-training seeds, at equal environment steps (300,000) and at equal wall-clock (the 10 minutes `make run` may take on
-2 cores). Every trial is evaluated greedily on the same 500 held-out worlds (seeds :data:`EVAL_SEED` + i). For each
-row: mean success with its 95 % interval (Student t over the training seeds), stored parameters, steps, wall time.
+Protocol (:data:`FULL`): the fuzzy learners (the full rule base, its HOSVD at the default ranks, and the reduced
+form learned from Q̃ = 0, ``scratch``) for the default 300,000 steps on 5 training seeds; SB3 DQN, PPO and TD3 with
+RL Baselines3 Zoo hyper-parameters (:mod:`fuzzy_q_ros.navigation.peers`), each on the fuzzy learner's features and
+on the raw observation, on 3 training seeds, at equal environment steps (300,000) and at equal wall-clock (the 10
+minutes `make run` may take on 2 cores, counted on the trial process's CPU time:
+:data:`~fuzzy_q_ros.navigation.peers.budget_clock`). Every trial is evaluated greedily on the same 500 held-out
+worlds (seeds :data:`EVAL_SEED` + i). For each row: mean success with its 95 % interval (Student t over the training
+seeds), stored parameters, steps, wall time.
 
 The trials' results are kept in ``bench/results/peers/trials.jsonl`` (resumable: a run continues where the last
 stopped, so the protocol can be completed over several runs or on a cluster with ``RAY_ADDRESS``); the metrics are
@@ -19,7 +21,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from fuzzy_q_ros.navigation.defaults import DEFAULT_STEPS, OBSERVATIONS, PEERS
+from fuzzy_q_ros.navigation.defaults import DEFAULT_STEPS, OBSERVATIONS, PEERS, TRIAL_LEARNERS
 from fuzzy_q_ros.navigation.trial import Trial
 
 NAME = "peers"
@@ -36,7 +38,7 @@ def protocol(settings: dict[str, Any]) -> list[Trial]:
     """Every trial of the protocol (module docstring)."""
     common = {"eval_episodes": settings["eval_episodes"], "eval_seed": EVAL_SEED}
     trials = [Trial(learner=learner, seed=seed, steps=settings["steps"], **common)
-              for learner in ("full", "reduced") for seed in range(settings["fuzzy_seeds"])]
+              for learner in TRIAL_LEARNERS for seed in range(settings["fuzzy_seeds"])]
     for peer in PEERS:
         for observation in OBSERVATIONS:
             for seed in range(settings["peer_seeds"]):
@@ -48,7 +50,7 @@ def protocol(settings: dict[str, Any]) -> list[Trial]:
 
 
 def row_name(parameters: dict[str, Any]) -> str:
-    """``fql_full``, ``fql_reduced``, or ``<peer>_<observation>_<steps|wall>``."""
+    """``fql_full``, ``fql_reduced``, ``fql_scratch``, or ``<peer>_<observation>_<steps|wall>``."""
     learner = parameters["learner"]
     if learner not in PEERS:
         return f"fql_{learner}"
@@ -84,15 +86,15 @@ def run(quick: bool) -> dict:
     rows = table(list(finished.values()))
     peers = {name: values for name, values in rows.items() if not name.startswith("fql_")}
     best = max(peers, key=lambda name: peers[name]["success"]) if peers else None
-    full = rows.get("fql_full", {"success": float("nan"), "success_ci95": float("nan")})
-    reduced = rows.get("fql_reduced", {"success": float("nan"), "success_ci95": float("nan")})
-    best_values = peers[best] if best else {"success": float("nan"), "success_ci95": float("nan")}
+    missing = {"success": float("nan"), "success_ci95": float("nan")}
+    fuzzy = {learner: rows.get(f"fql_{learner}", missing) for learner in TRIAL_LEARNERS}
+    best_values = peers[best] if best else missing
     return {
         "metrics": {
-            "success_fql_full": full["success"], "success_fql_full_ci95": full["success_ci95"],
-            "success_fql_reduced": reduced["success"], "success_fql_reduced_ci95": reduced["success_ci95"],
+            **{f"success_fql_{learner}{suffix}": values[key] for learner, values in fuzzy.items()
+               for suffix, key in (("", "success"), ("_ci95", "success_ci95"))},
             "success_best_peer": best_values["success"], "success_best_peer_ci95": best_values["success_ci95"],
-            "success_fql_full_minus_best_peer": full["success"] - best_values["success"],
+            "success_fql_full_minus_best_peer": fuzzy["full"]["success"] - best_values["success"],
             "trials_done": len(finished), "trials_failed": len(report.failed),
         },
         "data": {"best_peer": best, "rows": rows, "settings": settings, "eval_seed_first": EVAL_SEED,

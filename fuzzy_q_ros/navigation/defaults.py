@@ -96,8 +96,10 @@ RULE_BASES = ("full", "reduced", "reduced_adaptive")
 rank-adaptive learning in the reduced form (§3.2)."""
 EVAL_RULE_BASES = RULE_BASES[:2]
 """The rule bases ``fuzzy_q eval`` offers (``fuzzy_q train`` offers every one of :data:`RULE_BASES`)."""
-TRIAL_LEARNERS = ("full", "reduced")
-"""The fuzzy learners of an experiment trial: the trained rule base, or its HOSVD (Method 1) at the trial's ranks."""
+TRIAL_LEARNERS = ("full", "reduced", "scratch")
+"""The fuzzy learners of an experiment trial: the trained rule base, its HOSVD (Method 1) at the trial's ranks, or
+the reduced form learned from Q̃ = 0 by the default design's recipe (§3.2,
+:func:`~fuzzy_q_ros.navigation.designs.scratch_learner`: the full tensor never held)."""
 PEERS = ("dqn", "ppo", "td3")
 """Stable-Baselines3 peers on the same task (:mod:`fuzzy_q_ros.navigation.peers`; the ``bench`` extra)."""
 OBSERVATIONS = ("features", "raw")

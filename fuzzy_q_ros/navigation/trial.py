@@ -16,7 +16,7 @@ A sweep specification (YAML or a mapping) names the parameters of every trial::
       params: {hyper.step_size: {uniform: [0.2, 0.8]}, hyper.discount: {choice: [0.9, 0.95]}}
     seeds: [0, 1, 2]                              # each of the above with every training seed
 
-Parameters: ``learner`` (``full``, ``reduced``, or a peer: ``dqn``, ``ppo``, ``td3``), ``observation`` and
+Parameters: ``learner`` (``full``, ``reduced``, ``scratch``, or a peer: ``dqn``, ``ppo``, ``td3``), ``observation`` and
 ``wall_seconds`` (peers), ``steps``, ``layout``, ``obstacles``, ``ranks``,
 ``eval_episodes``, ``eval_seed``, ``design.<field>`` (a :class:`~fuzzy_q_ros.navigation.state.StateDesign` field),
 ``hyper.<field>`` (an :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig` field, over
@@ -55,6 +55,7 @@ from fuzzy_q_ros.navigation.defaults import (
     TRIAL_LEARNERS,
     learner_config,
 )
+from fuzzy_q_ros.navigation.designs import scratch_learner
 from fuzzy_q_ros.navigation.evaluation import evaluate
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import TrainConfig, train
@@ -111,6 +112,8 @@ class Trial:
         object.__setattr__(self, "ranks", tuple(int(rank) for rank in self.ranks))
         object.__setattr__(self, "design", dict(self.design))
         object.__setattr__(self, "hyper", dict(self.hyper))
+        if self.learner == "scratch" and self.design:
+            raise FuzzyQError("learner scratch learns the default design by its recipe: it takes no design.<field>")
         unknown = (set(self.hyper) - {f.name for f in dataclasses.fields(FQLConfig)}) | (set(self.hyper) & {"seed"})
         if unknown:
             raise FuzzyQError(f"unknown or fixed hyper-parameter(s) {sorted(unknown)} (the seed is the trial's)")
@@ -170,7 +173,8 @@ class TrialResult:
 
 
 def run_trial(trial: Trial) -> TrialResult:
-    """Train, reduce (``learner="reduced"``) and evaluate one trial (one BLAS thread: a worker shares its host)."""
+    """Train (``scratch``: in the reduced form from the start), reduce (``reduced``) and evaluate one trial (one BLAS
+    thread: a worker shares its host)."""
     one_blas_thread()
     began = time.perf_counter()
     world = WorldConfig(layout=trial.layout, obstacle_count=trial.obstacles)
@@ -182,9 +186,10 @@ def run_trial(trial: Trial) -> TrialResult:
                                       eval_episodes=trial.eval_episodes, eval_seed=trial.eval_seed)
         return TrialResult(trial.trial_id, trial.parameters(), **measured)
     design = trial.state_design()
+    start = scratch_learner("default", trial.steps, trial.seed, **trial.hyper) if trial.learner == "scratch" else None
     cpu_began = time.process_time()
-    trained = train(TrainConfig(steps=trial.steps, seed=trial.seed, world=world, design=design, fql=trial.fql(),
-                                curve_every=CURVE_EVERY))
+    trained = train(TrainConfig(steps=trial.steps, seed=trial.seed, world=world, design=design,
+                                fql=start.config if start else trial.fql(), curve_every=CURVE_EVERY), start)
     train_cpu_seconds = time.process_time() - cpu_began
     learner = trained.learner
     if trial.learner == "reduced":

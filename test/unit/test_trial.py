@@ -80,6 +80,14 @@ def test_one_trial_of_each_learner_trains_reduces_and_evaluates() -> None:
     reduced = run_trial(Trial(steps=300, eval_episodes=4, seed=1, learner="reduced"))
     assert full.learned_steps == reduced.learned_steps >= 300, "the same seed trains the same run"
     assert full.stored_parameters == 2_099_520 and reduced.stored_parameters == 105_162
-    for result in (full, reduced):
+    scratch = run_trial(Trial(steps=300, eval_episodes=4, seed=1, learner="scratch"))
+    assert scratch.stored_parameters == 105_162, "the default recipe's ranks, never the full tensor"
+    for result in (full, reduced, scratch):
         assert result.success_rate + result.collision_rate + result.timeout_rate == pytest.approx(1.0)
         assert result.curve and all(0.0 <= success <= 1.0 for _, success in result.curve)
+        assert result.train_cpu_seconds > 0.0
+
+
+def test_the_scratch_learner_takes_no_design() -> None:
+    with pytest.raises(FuzzyQError, match="takes no design"):
+        Trial(learner="scratch", design={"sectors": 6})
