@@ -75,6 +75,8 @@ def table(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
 
 
 def run(quick: bool) -> dict:
+    """Run every trial of the protocol not yet finished (the full form resumes :data:`RESULTS`), then
+    :func:`summarise`."""
     from fuzzy_q_ros.orchestration import sweep
 
     settings = QUICK if quick else FULL
@@ -82,23 +84,33 @@ def run(quick: bool) -> dict:
     with tempfile.TemporaryDirectory() as scratch:
         out = Path(scratch) if quick else RESULTS
         report = sweep.run_sweep(trials, out, progress=False)
-        finished = {key: row for key, row in sweep.rows(out).items() if key in {t.trial_id for t in trials}}
+        return summarise(settings, out, failed=len(report.failed))
+
+
+def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
+    """The metrics and data of the protocol of ``settings`` from the finished trials in ``out`` (``failed``: the
+    trials that failed in the last run), without running any."""
+    from fuzzy_q_ros.orchestration import sweep
+
+    trials = protocol(settings)
+    finished = {key: row for key, row in sweep.rows(out).items() if key in {t.trial_id for t in trials}}
     rows = table(list(finished.values()))
     peers = {name: values for name, values in rows.items() if not name.startswith("fql_")}
     best = max(peers, key=lambda name: peers[name]["success"]) if peers else None
     missing = {"success": float("nan"), "success_ci95": float("nan")}
     fuzzy = {learner: rows.get(f"fql_{learner}", missing) for learner in TRIAL_LEARNERS}
     best_values = peers[best] if best else missing
+    done = sum(row.get("status") == "done" for row in finished.values())
     return {
         "metrics": {
             **{f"success_fql_{learner}{suffix}": values[key] for learner, values in fuzzy.items()
                for suffix, key in (("", "success"), ("_ci95", "success_ci95"))},
             "success_best_peer": best_values["success"], "success_best_peer_ci95": best_values["success_ci95"],
             "success_fql_full_minus_best_peer": fuzzy["full"]["success"] - best_values["success"],
-            "trials_done": len(finished), "trials_failed": len(report.failed),
+            "trials_done": done, "trials_failed": failed,
         },
         "data": {"best_peer": best, "rows": rows, "settings": settings, "eval_seed_first": EVAL_SEED,
-                 "trials": len(trials), "complete": len(finished) == len(trials) and not report.failed},
+                 "trials": len(trials), "complete": done == len(trials) and not failed},
     }
 
 
