@@ -55,7 +55,7 @@ from fuzzy_q_ros.navigation.defaults import (
     TRIAL_LEARNERS,
     learner_config,
 )
-from fuzzy_q_ros.navigation.designs import scratch_learner
+from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, RECIPES, scratch_learner
 from fuzzy_q_ros.navigation.evaluation import evaluate
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import TrainConfig, train
@@ -83,7 +83,8 @@ class Trial:
     """World layout of training and evaluation."""
     obstacles: int = OBSTACLES
     ranks: tuple[int, ...] = DEFAULT_RANKS
-    """HOSVD ranks of a ``reduced`` learner (state modes, then the action)."""
+    """Ranks (state modes, then the action) of a ``reduced`` learner's HOSVD, or of the reduced form a ``scratch``
+    learner learns in (its recipe's other settings kept)."""
     eval_episodes: int = FINAL_EVAL_EPISODES
     eval_seed: int = EVAL_SEED
     observation: str = OBSERVATIONS[0]
@@ -186,7 +187,10 @@ def run_trial(trial: Trial) -> TrialResult:
                                       eval_episodes=trial.eval_episodes, eval_seed=trial.eval_seed)
         return TrialResult(trial.trial_id, trial.parameters(), **measured)
     design = trial.state_design()
-    start = scratch_learner("default", trial.steps, trial.seed, **trial.hyper) if trial.learner == "scratch" else None
+    start = None
+    if trial.learner == "scratch":
+        recipe = dataclasses.replace(RECIPES[DESIGN_NAMES[0]], ranks=trial.ranks)
+        start = scratch_learner(DESIGN_NAMES[0], trial.steps, trial.seed, recipe, **trial.hyper)
     cpu_began = time.process_time()
     trained = train(TrainConfig(steps=trial.steps, seed=trial.seed, world=world, design=design,
                                 fql=start.config if start else trial.fql(), curve_every=CURVE_EVERY), start)

@@ -82,6 +82,8 @@ def test_one_trial_of_each_learner_trains_reduces_and_evaluates() -> None:
     assert full.stored_parameters == 2_099_520 and reduced.stored_parameters == 105_162
     scratch = run_trial(Trial(steps=300, eval_episodes=4, seed=1, learner="scratch"))
     assert scratch.stored_parameters == 105_162, "the default recipe's ranks, never the full tensor"
+    lower = run_trial(Trial(steps=300, eval_episodes=4, seed=1, learner="scratch", ranks=(2,) * 10 + (4,)))
+    assert lower.stored_parameters == 2**10 * 4 + 2 * (3 * 8 + 4 + 5) + 16 * 4, "the trial's ranks are learned in"
     for result in (full, reduced, scratch):
         assert result.success_rate + result.collision_rate + result.timeout_rate == pytest.approx(1.0)
         assert result.curve and all(0.0 <= success <= 1.0 for _, success in result.curve)
