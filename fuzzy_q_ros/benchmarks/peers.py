@@ -21,6 +21,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.defaults import DEFAULT_STEPS, OBSERVATIONS, PEERS, TRIAL_LEARNERS
 from fuzzy_q_ros.navigation.trial import Trial
 
@@ -31,6 +32,8 @@ EVAL_SEED = 8 * 10**6
 WALL_SECONDS = 600.0
 FULL = {"steps": DEFAULT_STEPS, "fuzzy_seeds": 5, "peer_seeds": 3, "eval_episodes": 500, "wall_seconds": WALL_SECONDS}
 QUICK = {"steps": 2000, "fuzzy_seeds": 2, "peer_seeds": 1, "eval_episodes": 5, "wall_seconds": 3.0}
+BUDGETS = ("steps", "wall")
+"""A peer row's budget: equal environment steps, or equal wall-clock (:data:`WALL_SECONDS`)."""
 RESULTS = Path(__file__).resolve().parents[2] / "bench" / "results" / "peers"
 
 
@@ -50,11 +53,11 @@ def protocol(settings: dict[str, Any]) -> list[Trial]:
 
 
 def row_name(parameters: dict[str, Any]) -> str:
-    """``fql_full``, ``fql_reduced``, ``fql_scratch``, or ``<peer>_<observation>_<steps|wall>``."""
+    """``fql_full``, ``fql_reduced``, ``fql_scratch``, or ``<peer>_<observation>_<budget>`` (:data:`BUDGETS`)."""
     learner = parameters["learner"]
     if learner not in PEERS:
         return f"fql_{learner}"
-    return f"{learner}_{parameters['observation']}_{'wall' if parameters['wall_seconds'] else 'steps'}"
+    return f"{learner}_{parameters['observation']}_{BUDGETS[1] if parameters['wall_seconds'] else BUDGETS[0]}"
 
 
 def table(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
@@ -89,28 +92,36 @@ def run(quick: bool) -> dict:
 
 def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
     """The metrics and data of the protocol of ``settings`` from the finished trials in ``out`` (``failed``: the
-    trials that failed in the last run), without running any."""
+    trials that failed in the last run), without running any. The best peer is taken over every peer row, and again
+    over the rows at equal steps and at equal wall-clock (:data:`BUDGETS`). Raises :class:`FuzzyQError` when a fuzzy
+    learner or every peer has no finished trial yet (no figure to report; the finished trials stay in ``out``)."""
     from fuzzy_q_ros.orchestration import sweep
 
     trials = protocol(settings)
     finished = {key: row for key, row in sweep.rows(out).items() if key in {t.trial_id for t in trials}}
     rows = table(list(finished.values()))
     peers = {name: values for name, values in rows.items() if not name.startswith("fql_")}
-    best = max(peers, key=lambda name: peers[name]["success"]) if peers else None
-    missing = {"success": float("nan"), "success_ci95": float("nan")}
-    fuzzy = {learner: rows.get(f"fql_{learner}", missing) for learner in TRIAL_LEARNERS}
-    best_values = peers[best] if best else missing
+    absent = [f"fql_{learner}" for learner in TRIAL_LEARNERS if f"fql_{learner}" not in rows]
+    if absent or not peers:
+        raise FuzzyQError(f"peers: no finished trial of {', '.join(absent + ([] if peers else ['any peer']))} in "
+                          f"{out}; the finished trials are kept there: run `fuzzy_q bench peers` again to finish")
+    best = {"": max(peers, key=lambda name: peers[name]["success"])}
+    for budget in BUDGETS:
+        within = [name for name in peers if name.endswith(f"_{budget}")]
+        best[f"_{budget}"] = max(within, key=lambda name: peers[name]["success"]) if within else None
     done = sum(row.get("status") == "done" for row in finished.values())
     return {
         "metrics": {
-            **{f"success_fql_{learner}{suffix}": values[key] for learner, values in fuzzy.items()
+            **{f"success_fql_{learner}{suffix}": rows[f"fql_{learner}"][key] for learner in TRIAL_LEARNERS
                for suffix, key in (("", "success"), ("_ci95", "success_ci95"))},
-            "success_best_peer": best_values["success"], "success_best_peer_ci95": best_values["success_ci95"],
-            "success_fql_full_minus_best_peer": fuzzy["full"]["success"] - best_values["success"],
+            **{f"success_best_peer{budget}{suffix}": peers[name][key] for budget, name in best.items() if name
+               for suffix, key in (("", "success"), ("_ci95", "success_ci95"))},
+            "success_fql_full_minus_best_peer": rows["fql_full"]["success"] - peers[best[""]]["success"],
             "trials_done": done, "trials_failed": failed,
         },
-        "data": {"best_peer": best, "rows": rows, "settings": settings, "eval_seed_first": EVAL_SEED,
-                 "trials": len(trials), "complete": done == len(trials) and not failed},
+        "data": {**{f"best_peer{budget}": name for budget, name in best.items()}, "rows": rows,
+                 "settings": settings, "eval_seed_first": EVAL_SEED, "trials": len(trials),
+                 "complete": done == len(trials) and not failed},
     }
 
 

@@ -1,0 +1,77 @@
+"""The peers benchmark's report from finished trials: each row's mean and Student-t interval agree with scipy's
+interval, the best peer is picked over all rows and per budget, and a protocol with a row that has no finished trial
+is refused with a clear error instead of reporting NaN."""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from fuzzy_q_ros.benchmarks import peers
+from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.navigation.trial import Trial
+
+
+def _write(out: Path, rows: list[tuple[Trial, float]]) -> None:
+    lines = [json.dumps({"status": "done", "trial_id": trial.trial_id, "parameters": trial.parameters(),
+                         "success_rate": success, "stored_parameters": 10 + trial.seed, "learned_steps": trial.steps,
+                         "train_seconds": 1.0 + trial.seed}) for trial, success in rows]
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "trials.jsonl").write_text("".join(line + "\n" for line in lines))
+
+
+def _success(trial: Trial) -> float:
+    """Distinct per row and seed; PPO on the features at equal steps beats every other peer row."""
+    by_row = {"fql_full": 0.9, "fql_reduced": 0.8, "fql_scratch": 0.95, "ppo_features_steps": 0.7,
+              "ppo_features_wall": 0.6, "td3_raw_wall": 0.65}
+    return by_row.get(peers.row_name(trial.parameters()), 0.1) - 0.03 * trial.seed
+
+
+@pytest.fixture
+def settings() -> dict:
+    return {**peers.QUICK, "fuzzy_seeds": 3, "peer_seeds": 2}
+
+
+def test_rows_are_means_with_scipy_intervals_and_the_best_peer_per_budget(tmp_path: Path, settings: dict) -> None:
+    trials = peers.protocol(settings)
+    _write(tmp_path, [(trial, _success(trial)) for trial in trials])
+    result = peers.summarise(settings, tmp_path)
+    for name in ("fql_full", "fql_reduced", "fql_scratch", "ppo_features_steps", "dqn_raw_wall"):
+        samples = [_success(t) for t in trials if peers.row_name(t.parameters()) == name]
+        low, high = stats.t.interval(0.95, len(samples) - 1, loc=np.mean(samples), scale=stats.sem(samples))
+        row = result["data"]["rows"][name]
+        assert row["n"] == len(samples) == (3 if name.startswith("fql_") else 2)
+        assert row["success"] == pytest.approx((low + high) / 2)
+        assert row["success_ci95"] == pytest.approx((high - low) / 2)
+        assert row["stored_parameters"] == statistics.median(10 + s for s in range(row["n"]))
+    metrics, data = result["metrics"], result["data"]
+    assert (data["best_peer"], data["best_peer_steps"], data["best_peer_wall"]) == (
+        "ppo_features_steps", "ppo_features_steps", "td3_raw_wall")
+    assert metrics["success_best_peer_wall"] == pytest.approx(0.65 - 0.015)
+    assert metrics["success_fql_full_minus_best_peer"] == pytest.approx((0.9 - 0.03) - (0.7 - 0.015))
+    assert metrics["trials_done"] == len(trials) and data["complete"]
+
+
+def test_a_partial_protocol_reports_what_finished_and_is_not_complete(tmp_path: Path, settings: dict) -> None:
+    trials = [t for t in peers.protocol(settings) if not t.wall_seconds]
+    _write(tmp_path, [(trial, _success(trial)) for trial in trials])
+    result = peers.summarise(settings, tmp_path)
+    assert result["data"]["best_peer_wall"] is None and "success_best_peer_wall" not in result["metrics"]
+    assert result["metrics"]["trials_done"] == len(trials) and not result["data"]["complete"]
+    json.dumps(result, allow_nan=False)
+
+
+@pytest.mark.parametrize("missing", ["fql_scratch", "peer"])
+def test_a_row_without_a_finished_trial_is_refused_by_name(tmp_path: Path, settings: dict, missing: str) -> None:
+    def kept(trial: Trial) -> bool:
+        name = peers.row_name(trial.parameters())
+        return name != missing if missing != "peer" else name.startswith("fql_")
+
+    _write(tmp_path, [(trial, _success(trial)) for trial in peers.protocol(settings) if kept(trial)])
+    with pytest.raises(FuzzyQError, match="fql_scratch" if missing != "peer" else "any peer"):
+        peers.summarise(settings, tmp_path)
