@@ -105,10 +105,10 @@ def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
     if absent or not peers:
         raise FuzzyQError(f"peers: no finished trial of {', '.join(absent + ([] if peers else ['any peer']))} in "
                           f"{out}; the finished trials are kept there: run `fuzzy_q bench peers` again to finish")
-    best = {"": max(peers, key=lambda name: peers[name]["success"])}
-    for budget in BUDGETS:
-        within = [name for name in peers if name.endswith(f"_{budget}")]
-        best[f"_{budget}"] = max(within, key=lambda name: peers[name]["success"]) if within else None
+    scopes = {"": list(peers), **{f"_{budget}": [name for name in peers if name.endswith(f"_{budget}")]
+                                  for budget in BUDGETS}}
+    best = {suffix: max(names, key=lambda name: peers[name]["success"], default=None)
+            for suffix, names in scopes.items()}
     done = sum(row.get("status") == "done" for row in finished.values())
     return {
         "metrics": {
