@@ -22,6 +22,7 @@ import math
 import os
 import socket
 import time
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium
@@ -51,6 +52,52 @@ ZOO: dict[str, dict[str, Any]] = {
 }
 """RL Baselines3 Zoo hyper-parameters (module docstring); ``net_arch``, ``n_envs`` and the noise are applied as the
 zoo applies them."""
+NOISES = ("ornstein-uhlenbeck", "normal")
+"""TD3's exploration noise processes (the zoo's ``noise_type``), of standard deviation ``noise_std``."""
+HYPER_BOUNDS: dict[str, tuple[type, float, float]] = {
+    "learning_rate": (float, 1e-7, 1.0), "batch_size": (int, 1, 10**6), "buffer_size": (int, 1, 10**8),
+    "learning_starts": (int, 0, 10**9), "gamma": (float, 0.0, 1.0), "target_update_interval": (int, 1, 10**9),
+    "train_freq": (int, 1, 10**9), "gradient_steps": (int, -1, 10**6), "exploration_fraction": (float, 0.0, 1.0),
+    "exploration_final_eps": (float, 0.0, 1.0), "net_arch": (int, 1, 4096), "n_envs": (int, 1, 256),
+    "n_steps": (int, 1, 10**6), "gae_lambda": (float, 0.0, 1.0), "n_epochs": (int, 1, 1000),
+    "ent_coef": (float, 0.0, 1.0), "noise_std": (float, 0.0, 10.0)}
+"""Type and inclusive bounds of every numeric tunable hyper-parameter (``net_arch``: of each layer width); ``noise``
+is one of :data:`NOISES`."""
+TUNABLE = {peer: tuple(sorted(set(entry) | {"learning_rate", "gamma", "net_arch"})) for peer, entry in ZOO.items()}
+"""The hyper-parameters a sweep may set per peer (``hyper.<key>``): its zoo entry's, and the learning rate, the
+discount and the hidden layers (SB3's defaults where the zoo sets none)."""
+
+
+def hyper_parameters(peer: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """:data:`ZOO` of ``peer`` with ``overrides`` (a sweep's ``hyper.<key>``: keys of that entry), each checked
+    against :data:`HYPER_BOUNDS`; raises :class:`FuzzyQError` naming the first fault."""
+    if peer not in PEERS:
+        raise FuzzyQError(f"peer must be one of {PEERS}, got {peer!r}")
+    unknown = sorted(set(overrides) - set(TUNABLE[peer]))
+    if unknown:
+        raise FuzzyQError(f"unknown {peer} hyper-parameter(s) {unknown}; expected some of {list(TUNABLE[peer])}")
+    checked = {}
+    for name, value in overrides.items():
+        if name == "noise":
+            if value not in NOISES:
+                raise FuzzyQError(f"hyper.noise must be one of {NOISES}, got {value!r}")
+            checked[name] = value
+            continue
+        kind, low, high = HYPER_BOUNDS[name]
+        listed = name == "net_arch" and isinstance(value, Sequence) and not isinstance(value, str) and value
+        values = list(value) if listed else [value]
+        if (name == "net_arch") != bool(listed) or not all(_within(v, kind, low, high) for v in values):
+            what = "a list of integers" if name == "net_arch" else "an integer" if kind is int else "a number"
+            raise FuzzyQError(f"hyper.{name} of {peer} must be {what} in [{low:g}, {high:g}], got {value!r}")
+        checked[name] = [kind(v) for v in values] if listed else kind(value)
+    return {**ZOO[peer], **checked}
+
+
+def _within(value: object, kind: type, low: float, high: float) -> bool:
+    """Whether ``value`` is a finite number in [low, high], integral when ``kind`` is int."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return False
+    return math.isfinite(value) and (kind is float or float(value).is_integer()) and low <= value <= high
 
 
 def environment(observation: str, peer: str, world: WorldConfig, seed: int) -> gymnasium.Env:
@@ -122,13 +169,14 @@ class Features(gymnasium.Wrapper):
 
 
 def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wall_seconds: float,
-                       world: WorldConfig, eval_episodes: int, eval_seed: int) -> dict[str, Any]:
-    """Train ``peer`` on ``observation`` for ``steps`` environment steps, or, with ``wall_seconds`` > 0, for as many
+                       world: WorldConfig, eval_episodes: int, eval_seed: int,
+                       hyper: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Train ``peer`` with :func:`hyper_parameters` (``hyper``: overrides of its zoo entry) on ``observation`` for
+    ``steps`` environment steps, or, with ``wall_seconds`` > 0, for as many
     as fit in that time on :data:`budget_clock` (measured on :data:`CALIBRATION_STEPS` steps first, so that the
     schedules of the peer, e.g. DQN's exploration, span the run it gets; the budget also stops it), then act
     greedily on the worlds of seeds ``eval_seed + i``; returns the measured fields."""
-    if peer not in PEERS:
-        raise FuzzyQError(f"peer must be one of {PEERS}, got {peer!r}")
+    settings = hyper_parameters(peer, hyper or {})
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -136,14 +184,14 @@ def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wa
     began = time.perf_counter()
     budget_began = budget_clock()
     if wall_seconds:
-        probe, probe_env = _model(peer, observation, world, seed)
+        probe, probe_env = _model(peer, settings, observation, world, seed)
         started = budget_clock()
         probe.learn(total_timesteps=CALIBRATION_STEPS)
         rate = probe.num_timesteps / (budget_clock() - started)
         probe_env.close()
         steps = max(CALIBRATION_STEPS, int(rate * (wall_seconds - (budget_clock() - budget_began))))
         began, budget_began = time.perf_counter(), budget_clock()
-    model, env = _model(peer, observation, world, seed)
+    model, env = _model(peer, settings, observation, world, seed)
     curve: list[tuple[int, float]] = []
     outcomes: list[bool] = []
 
@@ -183,22 +231,24 @@ def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wa
             "host": socket.gethostname(), "worker_pid": os.getpid()}
 
 
-def _model(peer: str, observation: str, world: WorldConfig, seed: int) -> tuple[Any, Any]:
-    """The SB3 model of ``peer`` with its zoo hyper-parameters, and its (vectorised) training env."""
+def _model(peer: str, settings: Mapping[str, Any], observation: str, world: WorldConfig,
+           seed: int) -> tuple[Any, Any]:
+    """The SB3 model of ``peer`` with its hyper-parameters ``settings``, and its (vectorised) training env."""
     from stable_baselines3 import DQN, PPO, TD3
-    from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
+    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    zoo = dict(ZOO[peer])
+    zoo = dict(settings)
+    common: dict[str, Any] = {"seed": seed, "device": "cpu"}
+    if "net_arch" in zoo:
+        common["policy_kwargs"] = {"net_arch": zoo.pop("net_arch")}
     if peer == "ppo":
         envs = DummyVecEnv([lambda i=i: environment(observation, peer, world, seed + 7919 * i)
                             for i in range(zoo.pop("n_envs"))])
-        return PPO("MlpPolicy", envs, seed=seed, device="cpu", **zoo), envs
+        return PPO("MlpPolicy", envs, **common, **zoo), envs
     env = environment(observation, peer, world, seed)
     if peer == "dqn":
-        net_arch = zoo.pop("net_arch")
-        return DQN("MlpPolicy", env, seed=seed, device="cpu", policy_kwargs={"net_arch": net_arch}, **zoo), env
+        return DQN("MlpPolicy", env, **common, **zoo), env
     std = zoo.pop("noise_std")
-    zoo.pop("noise")
-    noise = OrnsteinUhlenbeckActionNoise(np.zeros(2), std * np.ones(2))
-    return TD3("MlpPolicy", env, seed=seed, device="cpu", action_noise=noise, **zoo), env
+    process = OrnsteinUhlenbeckActionNoise if zoo.pop("noise") == NOISES[0] else NormalActionNoise
+    return TD3("MlpPolicy", env, action_noise=process(np.zeros(2), std * np.ones(2)), **common, **zoo), env

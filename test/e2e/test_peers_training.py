@@ -1,4 +1,5 @@
-"""Each SB3 peer trains on the navigation task and is evaluated on the held-out worlds (the ``bench`` extra)."""
+"""Each SB3 peer trains on the navigation task and is evaluated on the held-out worlds (the ``bench`` extra), with
+the hyper-parameters a sweep sets."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import importlib.util
 
 import pytest
 
+from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.trial import Trial, run_trial
 
 
@@ -26,3 +28,19 @@ def test_a_wall_clock_budget_stops_a_peer_on_the_trial_process_cpu_time() -> Non
     assert 0 < result.learned_steps < 10**7, "the budget, not the step count, ended the training"
     assert budget / 2 <= result.train_cpu_seconds <= budget + 1, "calibration and training share the budget"
     assert result.train_cpu_seconds <= result.train_seconds * 1.5, "one torch thread: CPU time tracks wall time"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
+                    reason="the peers need the bench extra (SB3 and CPU torch): `make bench` installs it")
+def test_sweep_hyper_parameters_reach_the_peer() -> None:
+    """DQN's hidden layers set by the sweep give its Q-network and target network exactly that many weights; TD3
+    trains with the other noise process."""
+    design = StateDesign()
+    inputs, actions = design.sectors + 1 + design.memory, design.actions
+    dqn = run_trial(Trial(learner="dqn", steps=300, eval_episodes=1, seed=0,
+                          hyper={"net_arch": [7, 5], "learning_starts": 100, "buffer_size": 1000}))
+    one_network = (inputs * 7 + 7) + (7 * 5 + 5) + (5 * actions + actions)
+    assert dqn.stored_parameters == 2 * one_network
+    td3 = run_trial(Trial(learner="td3", steps=300, eval_episodes=1, seed=0,
+                          hyper={"noise": "normal", "noise_std": 0.2, "learning_starts": 100}))
+    assert td3.learned_steps >= 300

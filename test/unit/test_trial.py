@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.navigation.peers import ZOO, hyper_parameters
 from fuzzy_q_ros.navigation.trial import Trial, expand, run_trial
 
 
@@ -54,6 +55,15 @@ def test_identifiers_are_stable_and_name_every_parameter() -> None:
     ({"base": {"hyper.seed": 3}}, "unknown or fixed hyper-parameter"),
     ({"base": {"hyper.discount": 2.0}}, "discount"),
     ({"base": {"design.sector": 4}}, "design"),
+    ({"base": {"learner": "dqn", "hyper.lr": 1e-3}}, r"unknown dqn hyper-parameter\(s\) \['lr'\]"),
+    ({"base": {"learner": "ppo", "hyper.target_update_interval": 5}}, "unknown ppo hyper-parameter"),
+    ({"base": {"learner": "dqn", "hyper.step_size": 0.5}}, "unknown dqn hyper-parameter"),
+    ({"base": {"learner": "dqn", "hyper.batch_size": 1.5}}, "hyper.batch_size of dqn must be an integer"),
+    ({"base": {"learner": "td3", "hyper.learning_rate": float("inf")}}, "hyper.learning_rate of td3 must be a number"),
+    ({"base": {"learner": "td3", "hyper.gamma": "0.9"}}, "hyper.gamma of td3 must be a number in"),
+    ({"base": {"learner": "ppo", "hyper.net_arch": 64}}, "hyper.net_arch of ppo must be a list of integers"),
+    ({"base": {"learner": "ppo", "hyper.net_arch": [64, 0]}}, "hyper.net_arch of ppo must be a list of integers"),
+    ({"base": {"learner": "td3", "hyper.noise": "pink"}}, "hyper.noise must be one of"),
     ({"base": {"steps": 0}}, "steps must be an integer >= 1"),
     ({"samples": {"count": 2, "params": {"hyper.step_size": {"normal": [0, 1]}}}}, "must be one of"),
     ({"samples": {"count": 2, "params": {"hyper.step_size": {"uniform": [0.8, 0.2]}}}}, "low <= high"),
@@ -64,6 +74,18 @@ def test_identifiers_are_stable_and_name_every_parameter() -> None:
 def test_bad_specifications_are_refused_naming_the_fault(spec: object, message: str) -> None:
     with pytest.raises(FuzzyQError, match=message):
         expand(spec)
+
+
+def test_a_peer_takes_its_zoo_entry_with_the_sweep_overrides_checked_and_typed() -> None:
+    trials = expand({"base": {"learner": "dqn", "hyper.batch_size": 64.0},
+                     "grid": {"hyper.learning_rate": [1e-4, 1e-3], "hyper.net_arch": [[64], [128, 128]]}})
+    assert len(trials) == 4
+    for trial in trials:
+        settings = hyper_parameters(trial.learner, trial.hyper)
+        assert settings == {**ZOO["dqn"], "batch_size": 64, "learning_rate": trial.hyper["learning_rate"],
+                            "net_arch": trial.hyper["net_arch"]}
+        assert type(settings["batch_size"]) is int, "an integral float from YAML reaches SB3 as an int"
+    assert hyper_parameters("td3", {}) == ZOO["td3"] and Trial(learner="td3").hyper == {}
 
 
 def test_a_bad_specification_file_exits_2_before_any_ray(tmp_path: Path) -> None:
