@@ -2,12 +2,12 @@
 
 Protocol (:data:`FULL`): the fuzzy learners (the full rule base, its HOSVD at the default ranks, and the reduced
 form learned from Q̃ = 0, ``scratch``) for the default 300,000 steps on 5 training seeds; SB3 DQN, PPO and TD3 with
-RL Baselines3 Zoo hyper-parameters (:mod:`fuzzy_q_ros.navigation.peers`), each on the fuzzy learner's features and
-on the raw observation, on 3 training seeds, at equal environment steps (300,000) and at equal wall-clock (the 10
-minutes `make run` may take on 2 cores, counted on the trial process's CPU time:
-:data:`~fuzzy_q_ros.navigation.peers.budget_clock`). Every trial is evaluated greedily on the same 500 held-out
-worlds (seeds :data:`EVAL_SEED` + i). For each row: mean success with its 95 % interval (Student t over the training
-seeds), stored parameters, steps, wall time.
+RL Baselines3 Zoo hyper-parameters (:mod:`fuzzy_q_ros.navigation.peers`; DQN's tuned by a sweep instead:
+:data:`TUNED`), each on the fuzzy learner's features and on the raw observation, on 3 training seeds, at equal
+environment steps (300,000) and at equal wall-clock (the 10 minutes `make run` may take on 2 cores, counted on the
+trial process's CPU time: :data:`~fuzzy_q_ros.navigation.peers.budget_clock`). Every trial is evaluated greedily on
+the same 500 held-out worlds (seeds :data:`EVAL_SEED` + i). For each row: mean success with its 95 % interval
+(Student t over the training seeds), stored parameters, steps, wall time.
 
 The trials' results are kept in ``bench/results/peers/trials.jsonl`` (resumable: a run continues where the last
 stopped, so the protocol can be completed over several runs or on a cluster with ``RAY_ADDRESS``); the metrics are
@@ -35,6 +35,13 @@ QUICK = {"steps": 2000, "fuzzy_seeds": 2, "peer_seeds": 1, "eval_episodes": 5, "
 BUDGETS = ("steps", "wall")
 """A peer row's budget: equal environment steps, or equal wall-clock (:data:`WALL_SECONDS`)."""
 RESULTS = Path(__file__).resolve().parents[2] / "bench" / "results" / "peers"
+TUNED: dict[str, dict[str, Any]] = {
+    "dqn": {"learning_rate": 0.00014988722022362996, "gamma": 0.99, "target_update_interval": 10000,
+            "exploration_fraction": 0.5, "exploration_final_eps": 0.05, "batch_size": 32, "net_arch": [64, 64]},
+}
+"""The peers whose zoo entry fails on this task, with the overrides of the tuning sweep's best trial (greedy
+success on its validation worlds, 9·10^6 + i, never evaluated on here): ``bench/sweeps/dqn_tuning.yaml``, results
+in ``bench/results/dqn_tuning/`` (the zoo entry 28.5 %, this one 81.5 % at 100k steps; decision 0021)."""
 
 
 def protocol(settings: dict[str, Any]) -> list[Trial]:
@@ -45,10 +52,9 @@ def protocol(settings: dict[str, Any]) -> list[Trial]:
     for peer in PEERS:
         for observation in OBSERVATIONS:
             for seed in range(settings["peer_seeds"]):
-                trials.append(Trial(learner=peer, observation=observation, seed=seed, steps=settings["steps"],
-                                    **common))
-                trials.append(Trial(learner=peer, observation=observation, seed=seed, steps=settings["steps"],
-                                    wall_seconds=settings["wall_seconds"], **common))
+                for wall_seconds in (0.0, settings["wall_seconds"]):
+                    trials.append(Trial(learner=peer, observation=observation, seed=seed, steps=settings["steps"],
+                                        wall_seconds=wall_seconds, hyper=TUNED.get(peer, {}), **common))
     return trials
 
 

@@ -75,3 +75,20 @@ def test_a_row_without_a_finished_trial_is_refused_by_name(tmp_path: Path, setti
     _write(tmp_path, [(trial, _success(trial)) for trial in peers.protocol(settings) if kept(trial)])
     with pytest.raises(FuzzyQError, match="fql_scratch" if missing != "peer" else "any peer"):
         peers.summarise(settings, tmp_path)
+
+
+def test_the_tuned_peers_are_the_best_committed_tuning_trial_and_every_protocol_trial_uses_them() -> None:
+    """``TUNED`` is the configuration of the best finished trial of the committed tuning sweep (not hand-edited), that
+    sweep evaluated on worlds apart from the protocol's, and each protocol trial of a tuned peer carries it."""
+    from fuzzy_q_ros.orchestration.sweep import rows
+
+    tuning = [row for row in rows(peers.RESULTS.parent / "dqn_tuning").values() if row.get("status") == "done"]
+    best = max(tuning, key=lambda row: row["success_rate"])
+    assert best["parameters"]["learner"] == "dqn" and best["parameters"]["hyper"] == peers.TUNED["dqn"]
+    first = {row["parameters"]["eval_seed"] for row in tuning}
+    episodes = max(row["parameters"]["eval_episodes"] for row in tuning)
+    assert all(seed + episodes <= peers.EVAL_SEED or seed >= peers.EVAL_SEED + 500 for seed in first)
+    assert any(row["parameters"]["hyper"] == {} for row in tuning), "the zoo entry itself was among the candidates"
+    protocol = peers.protocol(peers.FULL)
+    assert {t.learner for t in protocol if t.hyper} == set(peers.TUNED)
+    assert all(t.hyper == peers.TUNED.get(t.learner, {}) for t in protocol)
