@@ -162,8 +162,10 @@ def run_node(make_node: Callable[[], Node], name: str, args: list[str] | None = 
     """The Jazzy ``main()`` of a node: init, build, spin, destroy, shut down (one shutdown-safe form for all).
 
     The node is spun by :func:`spin` on its ``hot`` group when ``lean(node)``, else by ``rclpy.spin``. Ctrl-C and an
-    external shutdown end it quietly; a :class:`FuzzyQError` (an invalid parameter at start-up) is printed as
-    ``<name>: error: …`` and exits with status 2, without a traceback.
+    external shutdown end it quietly, also when the shutdown lands inside a callback, between two of its publishes
+    (rclpy's SIGINT handler shuts the context down at once; the next publish then raises ``RCLError``). A
+    :class:`FuzzyQError` (an invalid parameter at start-up) is printed as ``<name>: error: …`` and exits with status
+    2, without a traceback.
     """
     rclpy.init(args=args)
     node = None
@@ -175,6 +177,9 @@ def run_node(make_node: Callable[[], Node], name: str, args: list[str] | None = 
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        if node is None or node.context.ok():
+            raise
     except FuzzyQError as error:
         print(f"{name}: error: {error}", file=sys.stderr)
         sys.exit(2)

@@ -1,0 +1,34 @@
+"""A node whose timer callback shuts its context down and then publishes: what a Ctrl-C landing inside a callback,
+between two publishes, does (rclpy's SIGINT handler shuts the context down at once). ``lean`` as the first argument
+spins it on the lean path (an empty hot group), else by ``rclpy.spin``."""
+
+import sys
+
+from rclpy.node import Node
+from std_msgs.msg import Empty
+
+from msg_tools import hot_path
+
+
+class ShutdownRacer(Node):
+    """Shuts down inside its first timer callback, then publishes once more."""
+
+    def __init__(self) -> None:
+        super().__init__("shutdown_racer")
+        self.hot = hot_path.HotCallbackGroup()
+        self.publisher = self.create_publisher(Empty, "/shutdown_race", 1)
+        self.create_timer(0.01, self.on_tick)
+
+    def on_tick(self) -> None:
+        self.publisher.publish(Empty())
+        self.context.shutdown()
+        self.publisher.publish(Empty())
+
+
+def main() -> None:
+    lean = hot_path.always_lean if sys.argv[1:] == ["lean"] else hot_path.never_lean
+    hot_path.run_node(ShutdownRacer, "shutdown_racer", [sys.argv[0]], lean=lean)
+
+
+if __name__ == "__main__":
+    main()
