@@ -147,6 +147,16 @@ def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSE
             wait_set.destroy_when_not_in_use()
 
 
+RCLError = _rclpy.RCLError
+"""rclpy's error of a failed rcl call, e.g. a publish after the context shut down."""
+
+
+def shut_down(node: Node | None) -> bool:
+    """Whether ``node``'s context has shut down: an :data:`RCLError` then is a shutdown that landed inside a callback
+    (rclpy's SIGINT handler shuts the context down at once, and the callback's next publish fails), not a fault."""
+    return node is not None and not node.context.ok()
+
+
 def always_lean(node: Node) -> bool:
     """``lean`` of :func:`run_node` for a node that always spins its ``hot`` group on the lean path."""
     return True
@@ -177,8 +187,8 @@ def run_node(make_node: Callable[[], Node], name: str, args: list[str] | None = 
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except _rclpy.RCLError:
-        if node is None or node.context.ok():
+    except RCLError:
+        if not shut_down(node):
             raise
     except FuzzyQError as error:
         print(f"{name}: error: {error}", file=sys.stderr)

@@ -42,7 +42,7 @@ from visualization_msgs.msg import MarkerArray
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.defaults import EVAL_SEED
 from msg_tools import conversions as cv
-from msg_tools import rejections
+from msg_tools import hot_path, rejections
 from msg_tools import standard as st
 from msg_tools.parameters import declare_all
 
@@ -253,6 +253,10 @@ def main(args: list[str] | None = None) -> None:
         print(json.dumps(node.result()))
         code = 0 if node.phase == "done" else 1
     except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    except hot_path.RCLError:
+        if not hot_path.shut_down(node):
+            raise
         code = 130
     except FuzzyQError as error:
         print(f"{NODE_NAME}: error: {error}", file=sys.stderr)
