@@ -152,8 +152,9 @@ RCLError = _rclpy.RCLError
 
 
 def shut_down(node: Node | None) -> bool:
-    """Whether ``node``'s context has shut down: an :data:`RCLError` then is a shutdown that landed inside a callback
-    (rclpy's SIGINT handler shuts the context down at once, and the callback's next publish fails), not a fault."""
+    """Whether ``node``'s context has shut down: an :data:`RCLError` then is a shutdown that landed while a callback
+    ran (rclpy's signal thread shuts the contexts down on SIGINT or SIGTERM, possibly before Python raises anything
+    in the main thread, and the callback's next publish fails), not a fault."""
     return node is not None and not node.context.ok()
 
 
@@ -172,8 +173,7 @@ def run_node(make_node: Callable[[], Node], name: str, args: list[str] | None = 
     """The Jazzy ``main()`` of a node: init, build, spin, destroy, shut down (one shutdown-safe form for all).
 
     The node is spun by :func:`spin` on its ``hot`` group when ``lean(node)``, else by ``rclpy.spin``. Ctrl-C and an
-    external shutdown end it quietly, also when the shutdown lands inside a callback, between two of its publishes
-    (rclpy's SIGINT handler shuts the context down at once; the next publish then raises ``RCLError``). A
+    external shutdown end it quietly, also when the shutdown lands while a callback runs (:func:`shut_down`). A
     :class:`FuzzyQError` (an invalid parameter at start-up) is printed as ``<name>: error: …`` and exits with status
     2, without a traceback.
     """

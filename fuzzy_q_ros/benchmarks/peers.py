@@ -39,9 +39,9 @@ TUNED: dict[str, dict[str, Any]] = {
     "dqn": {"learning_rate": 0.00014988722022362996, "gamma": 0.99, "target_update_interval": 10000,
             "exploration_fraction": 0.5, "exploration_final_eps": 0.05, "batch_size": 32, "net_arch": [64, 64]},
 }
-"""The peers whose zoo entry fails on this task, with the overrides of the tuning sweep's best trial (greedy
-success on its validation worlds, 9·10^6 + i, never evaluated on here): ``bench/sweeps/dqn_tuning.yaml``, results
-in ``bench/results/dqn_tuning/`` (the zoo entry 28.5 %, this one 81.5 % at 100k steps; decision 0021)."""
+"""The peers whose zoo entry fails on this task, with the overrides of the best trial of their tuning sweep
+(``bench/sweeps/dqn_tuning.yaml``: greedy success on validation worlds 9·10^6 + i, apart from :data:`EVAL_SEED`;
+results in ``bench/results/dqn_tuning/``, reasons in ``docs/decisions/0021-peers-protocol.md``)."""
 
 
 def protocol(settings: dict[str, Any]) -> list[Trial]:

@@ -13,7 +13,8 @@ Observations and actions:
 
 Hyper-parameters: RL Baselines3 Zoo (``hyperparams/{dqn,ppo,td3}.yml``), the entries of its closest tasks — a
 low-dimensional vector observation, a shaped reward and terminal success / crash: ``LunarLander-v2`` for DQN,
-``LunarLanderContinuous-v2`` for PPO and TD3 — with this task's step budget (:data:`ZOO`).
+``LunarLanderContinuous-v2`` for PPO and TD3 — with this task's step budget
+(:data:`~fuzzy_q_ros.navigation.peer_settings.ZOO`), and a sweep's overrides.
 """
 
 from __future__ import annotations
@@ -22,14 +23,15 @@ import math
 import os
 import socket
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.defaults import OBSERVATIONS, PEERS
+from fuzzy_q_ros.navigation.defaults import OBSERVATIONS
+from fuzzy_q_ros.navigation.peer_settings import NOISES, hyper_parameters
 from fuzzy_q_ros.navigation.state import StateBuilder, StateDesign
 from sim_node.env import FuzzyQNavEnv
 from sim_node.world_config import WorldConfig
@@ -42,64 +44,6 @@ budget_clock = time.process_time
 """The clock a wall-clock budget is counted on: the trial process's CPU time (all its threads; torch has one). On a
 dedicated core it equals the wall time; on a shared machine it keeps a peer's budget from shrinking with whatever
 else runs there."""
-ZOO: dict[str, dict[str, Any]] = {
-    "dqn": {"learning_rate": 8.8e-4, "batch_size": 32, "buffer_size": 1_000_000, "learning_starts": 0,
-            "gamma": 0.99, "target_update_interval": 10_000, "train_freq": 16, "gradient_steps": -1,
-            "exploration_fraction": 0.2, "exploration_final_eps": 0.1, "net_arch": [256, 256]},
-    "ppo": {"n_envs": 16, "n_steps": 1024, "batch_size": 64, "gae_lambda": 0.98, "gamma": 0.999, "n_epochs": 4,
-            "ent_coef": 0.01},
-    "td3": {"batch_size": 256, "learning_starts": 1000, "noise": "ornstein-uhlenbeck", "noise_std": 0.1},
-}
-"""RL Baselines3 Zoo hyper-parameters (module docstring); ``net_arch``, ``n_envs`` and the noise are applied as the
-zoo applies them."""
-NOISES = ("ornstein-uhlenbeck", "normal")
-"""TD3's exploration noise processes (the zoo's ``noise_type``), of standard deviation ``noise_std``."""
-HYPER_BOUNDS: dict[str, tuple[type, float, float]] = {
-    "learning_rate": (float, 1e-7, 1.0), "batch_size": (int, 1, 10**6), "buffer_size": (int, 1, 10**8),
-    "learning_starts": (int, 0, 10**9), "gamma": (float, 0.0, 1.0), "target_update_interval": (int, 1, 10**9),
-    "train_freq": (int, 1, 10**9), "gradient_steps": (int, -1, 10**6), "exploration_fraction": (float, 0.0, 1.0),
-    "exploration_final_eps": (float, 0.0, 1.0), "net_arch": (int, 1, 4096), "n_envs": (int, 1, 256),
-    "n_steps": (int, 1, 10**6), "gae_lambda": (float, 0.0, 1.0), "n_epochs": (int, 1, 1000),
-    "ent_coef": (float, 0.0, 1.0), "noise_std": (float, 0.0, 10.0)}
-"""Type and inclusive bounds of every numeric tunable hyper-parameter (``net_arch``: of each layer width); ``noise``
-is one of :data:`NOISES`."""
-TUNABLE = {peer: tuple(sorted(set(entry) | {"learning_rate", "gamma", "net_arch"})) for peer, entry in ZOO.items()}
-"""The hyper-parameters a sweep may set per peer (``hyper.<key>``): its zoo entry's, and the learning rate, the
-discount and the hidden layers (SB3's defaults where the zoo sets none)."""
-
-
-def hyper_parameters(peer: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """:data:`ZOO` of ``peer`` with ``overrides`` (a sweep's ``hyper.<key>``: keys of that entry), each checked
-    against :data:`HYPER_BOUNDS`; raises :class:`FuzzyQError` naming the first fault."""
-    if peer not in PEERS:
-        raise FuzzyQError(f"peer must be one of {PEERS}, got {peer!r}")
-    unknown = sorted(set(overrides) - set(TUNABLE[peer]))
-    if unknown:
-        raise FuzzyQError(f"unknown {peer} hyper-parameter(s) {unknown}; expected some of {list(TUNABLE[peer])}")
-    checked = {}
-    for name, value in overrides.items():
-        if name == "noise":
-            if value not in NOISES:
-                raise FuzzyQError(f"hyper.noise must be one of {NOISES}, got {value!r}")
-            checked[name] = value
-            continue
-        kind, low, high = HYPER_BOUNDS[name]
-        listed = name == "net_arch" and isinstance(value, Sequence) and not isinstance(value, str) and value
-        values = list(value) if listed else [value]
-        if (name == "net_arch") != bool(listed) or not all(_within(v, kind, low, high) for v in values):
-            what = "a list of integers" if name == "net_arch" else "an integer" if kind is int else "a number"
-            raise FuzzyQError(f"hyper.{name} of {peer} must be {what} in [{low:g}, {high:g}], got {value!r}")
-        checked[name] = [kind(v) for v in values] if listed else kind(value)
-    return {**ZOO[peer], **checked}
-
-
-def _within(value: object, kind: type, low: float, high: float) -> bool:
-    """Whether ``value`` is a finite number in [low, high], integral when ``kind`` is int."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        return False
-    return math.isfinite(value) and (kind is float or float(value).is_integer()) and low <= value <= high
-
-
 def environment(observation: str, peer: str, world: WorldConfig, seed: int) -> gymnasium.Env:
     """``FuzzyQNav-v0`` on ``world`` wrapped for ``peer`` on ``observation`` (module docstring), seeded."""
     if observation not in OBSERVATIONS:
@@ -250,5 +194,5 @@ def _model(peer: str, settings: Mapping[str, Any], observation: str, world: Worl
     if peer == "dqn":
         return DQN("MlpPolicy", env, **common, **zoo), env
     std = zoo.pop("noise_std")
-    process = OrnsteinUhlenbeckActionNoise if zoo.pop("noise") == NOISES[0] else NormalActionNoise
+    process = dict(zip(NOISES, (OrnsteinUhlenbeckActionNoise, NormalActionNoise), strict=True))[zoo.pop("noise")]
     return TD3("MlpPolicy", env, action_noise=process(np.zeros(2), std * np.ones(2)), **common, **zoo), env

@@ -21,7 +21,7 @@ Parameters: ``learner`` (``full``, ``reduced``, ``scratch``, or a peer: ``dqn``,
 ``eval_episodes``, ``eval_seed``, ``design.<field>`` (a :class:`~fuzzy_q_ros.navigation.state.StateDesign` field),
 ``hyper.<field>`` (an :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig` field, over
 :func:`~fuzzy_q_ros.navigation.defaults.learner_config`; of a peer, one of
-:data:`~fuzzy_q_ros.navigation.peers.TUNABLE` over its RL Baselines3 Zoo entry).
+:data:`~fuzzy_q_ros.navigation.peer_settings.TUNABLE` over its RL Baselines3 Zoo entry).
 Distributions: ``uniform: [low, high]``, ``log_uniform: [low, high]``, ``integer: [low, high]`` (both included),
 ``choice: [values]``.
 """
@@ -59,7 +59,7 @@ from fuzzy_q_ros.navigation.defaults import (
 )
 from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, RECIPES, scratch_learner
 from fuzzy_q_ros.navigation.evaluation import evaluate
-from fuzzy_q_ros.navigation.peers import hyper_parameters, train_and_evaluate
+from fuzzy_q_ros.navigation.peer_settings import checked_overrides
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import TrainConfig, train
 from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
@@ -98,7 +98,7 @@ class Trial:
     """:class:`StateDesign` fields that differ from the default design."""
     hyper: Mapping[str, Any] = field(default_factory=dict)
     """:class:`FQLConfig` fields over :func:`learner_config` (steps, seed); of a peer, its hyper-parameters over its
-    zoo entry (:func:`~fuzzy_q_ros.navigation.peers.hyper_parameters`)."""
+    zoo entry (:func:`~fuzzy_q_ros.navigation.peer_settings.checked_overrides`)."""
 
     def __post_init__(self) -> None:
         if self.learner not in LEARNERS:
@@ -121,7 +121,7 @@ class Trial:
             raise FuzzyQError("learner scratch learns the default design by its recipe: it takes no design.<field>")
         self.state_design()
         if self.learner in PEERS:
-            hyper_parameters(self.learner, self.hyper)
+            object.__setattr__(self, "hyper", checked_overrides(self.learner, self.hyper))
             return
         unknown = (set(self.hyper) - {f.name for f in dataclasses.fields(FQLConfig)}) | (set(self.hyper) & {"seed"})
         if unknown:
@@ -187,6 +187,8 @@ def run_trial(trial: Trial) -> TrialResult:
     began = time.perf_counter()
     world = WorldConfig(layout=trial.layout, obstacle_count=trial.obstacles)
     if trial.learner in PEERS:
+        from fuzzy_q_ros.navigation.peers import train_and_evaluate
+
         measured = train_and_evaluate(trial.learner, trial.observation, seed=trial.seed, steps=trial.steps,
                                       wall_seconds=trial.wall_seconds, world=world,
                                       eval_episodes=trial.eval_episodes, eval_seed=trial.eval_seed,

@@ -5,10 +5,14 @@ from __future__ import annotations
 
 import importlib.util
 
+import numpy as np
 import pytest
 
+from fuzzy_q_ros.navigation.peer_settings import hyper_parameters
+from fuzzy_q_ros.navigation.peers import _model
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.trial import Trial, run_trial
+from sim_node.world_config import WorldConfig
 
 
 @pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
@@ -34,13 +38,16 @@ def test_a_wall_clock_budget_stops_a_peer_on_the_trial_process_cpu_time() -> Non
                     reason="the peers need the bench extra (SB3 and CPU torch): `make bench` installs it")
 def test_sweep_hyper_parameters_reach_the_peer() -> None:
     """DQN's hidden layers set by the sweep give its Q-network and target network exactly that many weights; TD3
-    trains with the other noise process."""
+    gets the other noise process with the standard deviation set."""
+    from stable_baselines3.common.noise import NormalActionNoise
+
     design = StateDesign()
-    inputs, actions = design.sectors + 1 + design.memory, design.actions
+    inputs, actions = design.n_dimensions, design.actions
     dqn = run_trial(Trial(learner="dqn", steps=300, eval_episodes=1, seed=0,
                           hyper={"net_arch": [7, 5], "learning_starts": 100, "buffer_size": 1000}))
     one_network = (inputs * 7 + 7) + (7 * 5 + 5) + (5 * actions + actions)
     assert dqn.stored_parameters == 2 * one_network
-    td3 = run_trial(Trial(learner="td3", steps=300, eval_episodes=1, seed=0,
-                          hyper={"noise": "normal", "noise_std": 0.2, "learning_starts": 100}))
-    assert td3.learned_steps >= 300
+    settings = hyper_parameters("td3", {"noise": "normal", "noise_std": 0.2})
+    model, env = _model("td3", settings, "features", WorldConfig(), seed=0)
+    assert isinstance(model.action_noise, NormalActionNoise) and np.allclose(model.action_noise._sigma, 0.2)
+    env.close()

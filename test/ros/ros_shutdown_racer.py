@@ -1,6 +1,6 @@
-"""A node whose timer callback shuts its context down and then publishes: what a Ctrl-C landing inside a callback,
-between two publishes, does (rclpy's SIGINT handler shuts the context down at once). ``lean`` as the first argument
-spins it on the lean path (an empty hot group), else by ``rclpy.spin``."""
+"""A node whose timer callback shuts its context down and then publishes: what a signal landing while a callback runs
+does (rclpy's signal thread shuts the context down, and the callback's next publish fails). ``lean`` as the first
+argument spins it on the lean path (an empty hot group), else by ``rclpy.spin``."""
 
 import sys
 

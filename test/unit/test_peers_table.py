@@ -87,7 +87,8 @@ def test_the_tuned_peers_are_the_best_committed_tuning_trial_and_every_protocol_
     assert best["parameters"]["learner"] == "dqn" and best["parameters"]["hyper"] == peers.TUNED["dqn"]
     first = {row["parameters"]["eval_seed"] for row in tuning}
     episodes = max(row["parameters"]["eval_episodes"] for row in tuning)
-    assert all(seed + episodes <= peers.EVAL_SEED or seed >= peers.EVAL_SEED + 500 for seed in first)
+    held_out = range(peers.EVAL_SEED, peers.EVAL_SEED + peers.FULL["eval_episodes"])
+    assert all(seed + episodes <= held_out.start or seed >= held_out.stop for seed in first)
     assert any(row["parameters"]["hyper"] == {} for row in tuning), "the zoo entry itself was among the candidates"
     protocol = peers.protocol(peers.FULL)
     assert {t.learner for t in protocol if t.hyper} == set(peers.TUNED)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.peers import ZOO, hyper_parameters
+from fuzzy_q_ros.navigation.peer_settings import ZOO, hyper_parameters
 from fuzzy_q_ros.navigation.trial import Trial, expand, run_trial
 
 
@@ -64,6 +64,10 @@ def test_identifiers_are_stable_and_name_every_parameter() -> None:
     ({"base": {"learner": "ppo", "hyper.net_arch": 64}}, "hyper.net_arch of ppo must be a list of integers"),
     ({"base": {"learner": "ppo", "hyper.net_arch": [64, 0]}}, "hyper.net_arch of ppo must be a list of integers"),
     ({"base": {"learner": "td3", "hyper.noise": "pink"}}, "hyper.noise must be one of"),
+    ({"base": {"learner": "dqn", "hyper.gradient_steps": 0}}, "hyper.gradient_steps of dqn must be an integer"),
+    ({"base": {"learner": "dqn", "hyper.buffer_size": 10**8}}, "hyper.buffer_size of dqn must be an integer"),
+    ({"base": {"learner": "ppo", "hyper.batch_size": 1}}, "ppo needs batch_size >= 2"),
+    ({"base": {"learner": "ppo", "hyper.n_steps": 1, "hyper.n_envs": 1}}, "n_steps \\* n_envs >= 2"),
     ({"base": {"steps": 0}}, "steps must be an integer >= 1"),
     ({"samples": {"count": 2, "params": {"hyper.step_size": {"normal": [0, 1]}}}}, "must be one of"),
     ({"samples": {"count": 2, "params": {"hyper.step_size": {"uniform": [0.8, 0.2]}}}}, "low <= high"),
@@ -85,6 +89,8 @@ def test_a_peer_takes_its_zoo_entry_with_the_sweep_overrides_checked_and_typed()
         assert settings == {**ZOO["dqn"], "batch_size": 64, "learning_rate": trial.hyper["learning_rate"],
                             "net_arch": trial.hyper["net_arch"]}
         assert type(settings["batch_size"]) is int, "an integral float from YAML reaches SB3 as an int"
+    same = Trial(learner="dqn", hyper={"batch_size": 64.0}), Trial(learner="dqn", hyper={"batch_size": 64})
+    assert same[0].trial_id == same[1].trial_id, "a trial keeps its checked, typed overrides"
     assert hyper_parameters("td3", {}) == ZOO["td3"] and Trial(learner="td3").hyper == {}
 
 
