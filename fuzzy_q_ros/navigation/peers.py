@@ -44,6 +44,8 @@ budget_clock = time.process_time
 """The clock a wall-clock budget is counted on: the trial process's CPU time (all its threads; torch has one). On a
 dedicated core it equals the wall time; on a shared machine it keeps a peer's budget from shrinking with whatever
 else runs there."""
+
+
 def environment(observation: str, peer: str, world: WorldConfig, seed: int) -> gymnasium.Env:
     """``FuzzyQNav-v0`` on ``world`` wrapped for ``peer`` on ``observation`` (module docstring), seeded."""
     if observation not in OBSERVATIONS:
@@ -182,17 +184,17 @@ def _model(peer: str, settings: Mapping[str, Any], observation: str, world: Worl
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    zoo = dict(settings)
+    kwargs = dict(settings)
     common: dict[str, Any] = {"seed": seed, "device": "cpu"}
-    if "net_arch" in zoo:
-        common["policy_kwargs"] = {"net_arch": zoo.pop("net_arch")}
+    if "net_arch" in kwargs:
+        common["policy_kwargs"] = {"net_arch": kwargs.pop("net_arch")}
     if peer == "ppo":
         envs = DummyVecEnv([lambda i=i: environment(observation, peer, world, seed + 7919 * i)
-                            for i in range(zoo.pop("n_envs"))])
-        return PPO("MlpPolicy", envs, **common, **zoo), envs
+                            for i in range(kwargs.pop("n_envs"))])
+        return PPO("MlpPolicy", envs, **common, **kwargs), envs
     env = environment(observation, peer, world, seed)
     if peer == "dqn":
-        return DQN("MlpPolicy", env, **common, **zoo), env
-    std = zoo.pop("noise_std")
-    process = dict(zip(NOISES, (OrnsteinUhlenbeckActionNoise, NormalActionNoise), strict=True))[zoo.pop("noise")]
-    return TD3("MlpPolicy", env, action_noise=process(np.zeros(2), std * np.ones(2)), **common, **zoo), env
+        return DQN("MlpPolicy", env, **common, **kwargs), env
+    std = kwargs.pop("noise_std")
+    process = dict(zip(NOISES, (OrnsteinUhlenbeckActionNoise, NormalActionNoise), strict=True))[kwargs.pop("noise")]
+    return TD3("MlpPolicy", env, action_noise=process(np.zeros(2), std * np.ones(2)), **common, **kwargs), env
