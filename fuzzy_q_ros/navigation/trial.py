@@ -91,11 +91,13 @@ class Trial:
     eval_episodes: int = FINAL_EVAL_EPISODES
     eval_seed: int = EVAL_SEED
     observation: str = OBSERVATIONS[0]
-    """A peer's observation (a fuzzy learner always sees its state)."""
+    """A peer's observation (a fuzzy learner always sees its state and takes only the default)."""
     wall_seconds: float = 0.0
-    """A peer's training wall-clock budget in seconds, which then replaces ``steps`` (0: ``steps``)."""
+    """A peer's training wall-clock budget in seconds, which then replaces ``steps`` (0: ``steps``; a fuzzy learner
+    takes only 0)."""
     design: Mapping[str, Any] = field(default_factory=dict)
-    """:class:`StateDesign` fields that differ from the default design."""
+    """:class:`StateDesign` fields that differ from the default design (a fuzzy learner's but ``scratch``'s; a peer
+    takes none, nor ``ranks``)."""
     hyper: Mapping[str, Any] = field(default_factory=dict)
     """:class:`FQLConfig` fields over :func:`learner_config` (steps, seed); of a peer, its hyper-parameters over its
     zoo entry (:func:`~fuzzy_q_ros.navigation.peer_settings.checked_overrides`)."""
@@ -121,8 +123,14 @@ class Trial:
             raise FuzzyQError("learner scratch learns the default design by its recipe: it takes no design.<field>")
         self.state_design()
         if self.learner in PEERS:
+            if self.design or self.ranks != DEFAULT_RANKS:
+                raise FuzzyQError(f"learner {self.learner} is a peer on the env's default features: it takes no "
+                                  "design.<field> and no ranks")
             object.__setattr__(self, "hyper", checked_overrides(self.learner, self.hyper))
             return
+        if self.observation != OBSERVATIONS[0] or self.wall_seconds:
+            raise FuzzyQError(f"learner {self.learner} sees its own state and trains to steps: observation and "
+                              "wall_seconds are a peer's")
         unknown = (set(self.hyper) - {f.name for f in dataclasses.fields(FQLConfig)}) | (set(self.hyper) & {"seed"})
         if unknown:
             raise FuzzyQError(f"unknown or fixed hyper-parameter(s) {sorted(unknown)} (the seed is the trial's)")
