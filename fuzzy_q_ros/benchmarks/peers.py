@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import statistics
 import tempfile
+import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.defaults import DEFAULT_STEPS, OBSERVATIONS, PEERS, TRIAL_LEARNERS
@@ -44,6 +45,16 @@ TUNED: dict[str, dict[str, Any]] = {
 results in ``bench/results/dqn_tuning/``, reasons in ``docs/decisions/0021-peers-protocol.md``)."""
 
 
+class Lead(NamedTuple):
+    """How far one row's mean success is above another's (negative: below), with Welch's interval."""
+
+    difference: float
+    ci95: float
+    """Half-width of the 95 % interval of ``difference``."""
+    p: float
+    """Two-sided p-value of no difference."""
+
+
 def protocol(settings: dict[str, Any]) -> list[Trial]:
     """Every trial of the protocol (module docstring)."""
     common = {"eval_episodes": settings["eval_episodes"], "eval_seed": EVAL_SEED}
@@ -66,21 +77,43 @@ def row_name(parameters: dict[str, Any]) -> str:
     return f"{learner}_{parameters['observation']}_{BUDGETS[1] if parameters['wall_seconds'] else BUDGETS[0]}"
 
 
+def grouped(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """The finished trial rows by :func:`row_name`, each group in training-seed order."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        if row.get("status") == "done":
+            groups.setdefault(row_name(row["parameters"]), []).append(row)
+    return {name: sorted(members, key=lambda row: row["parameters"]["seed"]) for name, members in groups.items()}
+
+
+def welch(first: list[float], second: list[float]) -> Lead | None:
+    """Mean of ``first`` minus mean of ``second`` with Welch's 95 % interval and two-sided p-value (unequal
+    variances; scipy's ``ttest_ind``, whose precision warning on a side of identical values, say three seeds at 0 %,
+    is moot: that side's variance is exactly 0); None when a side has fewer than 2 samples or both have no spread (no
+    interval exists)."""
+    from scipy import stats
+
+    if min(len(first), len(second)) < 2 or statistics.pvariance(first) + statistics.pvariance(second) == 0:
+        return None
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)
+        test = stats.ttest_ind(first, second, equal_var=False)
+    interval = test.confidence_interval(0.95)
+    return Lead(statistics.fmean(first) - statistics.fmean(second), float(interval.high - interval.low) / 2,
+                float(test.pvalue))
+
+
 def table(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
     """Per row name: mean success, its 95 % half-width, n, and the medians of stored parameters, steps, seconds."""
     from fuzzy_q_ros.orchestration.sweep import half_width
 
-    grouped: dict[str, list[dict[str, Any]]] = {}
-    for row in rows:
-        if row.get("status") == "done":
-            grouped.setdefault(row_name(row["parameters"]), []).append(row)
     return {name: {"success": statistics.fmean(r["success_rate"] for r in members),
                    "success_ci95": half_width([r["success_rate"] for r in members]),
                    "n": len(members),
                    "stored_parameters": statistics.median(r["stored_parameters"] for r in members),
                    "steps": statistics.median(r["learned_steps"] for r in members),
                    "seconds": statistics.median(r["train_seconds"] for r in members)}
-            for name, members in sorted(grouped.items())}
+            for name, members in sorted(grouped(rows).items())}
 
 
 def run(quick: bool) -> dict:
@@ -99,8 +132,10 @@ def run(quick: bool) -> dict:
 def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
     """The metrics and data of the protocol of ``settings`` from the finished trials in ``out`` (``failed``: the
     trials that failed in the last run), without running any. The best peer is taken over every peer row, and again
-    over the rows at equal steps and at equal wall-clock (:data:`BUDGETS`). Raises :class:`FuzzyQError` when a fuzzy
-    learner or every peer has no finished trial yet (no figure to report; the finished trials stay in ``out``)."""
+    over the rows at equal steps and at equal wall-clock (:data:`BUDGETS`). The full rule base's lead over the best
+    peer, and the best fuzzy row's over the best peer of each budget, come with Welch's 95 % interval and p-value
+    (:func:`welch`; absent where no interval exists). Raises :class:`FuzzyQError` when a fuzzy learner or every peer
+    has no finished trial yet (no figure to report; the finished trials stay in ``out``)."""
     from fuzzy_q_ros.orchestration import sweep
 
     trials = protocol(settings)
@@ -115,6 +150,12 @@ def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
                                   for budget in BUDGETS}}
     best = {suffix: max(names, key=lambda name: peers[name]["success"], default=None)
             for suffix, names in scopes.items()}
+    best_fql = max((f"fql_{learner}" for learner in TRIAL_LEARNERS), key=lambda name: rows[name]["success"])
+    samples = {name: [row["success_rate"] for row in members]
+               for name, members in grouped(list(finished.values())).items()}
+    leads = {"success_fql_full_minus_best_peer": welch(samples["fql_full"], samples[best[""]]),
+             **{f"success_best_fql_minus_best_peer{budget}": welch(samples[best_fql], samples[name])
+                for budget, name in best.items() if budget and name}}
     done = sum(row.get("status") == "done" for row in finished.values())
     return {
         "metrics": {
@@ -123,9 +164,11 @@ def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
             **{f"success_best_peer{budget}{suffix}": peers[name][key] for budget, name in best.items() if name
                for suffix, key in (("", "success"), ("_ci95", "success_ci95"))},
             "success_fql_full_minus_best_peer": rows["fql_full"]["success"] - peers[best[""]]["success"],
+            **{f"{name}{suffix}": value for name, lead in leads.items() if lead
+               for suffix, value in (("", lead.difference), ("_ci95", lead.ci95), ("_p", lead.p))},
             "trials_done": done, "trials_failed": failed,
         },
-        "data": {**{f"best_peer{budget}": name for budget, name in best.items()}, "rows": rows,
+        "data": {**{f"best_peer{budget}": name for budget, name in best.items()}, "best_fql": best_fql, "rows": rows,
                  "settings": settings, "eval_seed_first": EVAL_SEED, "trials": len(trials),
                  "complete": done == len(trials) and not failed},
     }

@@ -1,6 +1,7 @@
 """The peers benchmark's report from finished trials: each row's mean and Student-t interval agree with scipy's
-interval, the best peer is picked over all rows and per budget, and a protocol with a row that has no finished trial
-is refused with a clear error instead of reporting NaN."""
+interval, the best peer is picked over all rows and per budget, the leads' Welch intervals agree with the
+Welch–Satterthwaite formulas, and a protocol with a row that has no finished trial is refused with a clear error
+instead of reporting NaN."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
 from scipy import stats
 
 from fuzzy_q_ros.benchmarks import peers
@@ -54,7 +57,42 @@ def test_rows_are_means_with_scipy_intervals_and_the_best_peer_per_budget(tmp_pa
         "ppo_features_steps", "ppo_features_steps", "td3_raw_wall")
     assert metrics["success_best_peer_wall"] == pytest.approx(0.65 - 0.015)
     assert metrics["success_fql_full_minus_best_peer"] == pytest.approx((0.9 - 0.03) - (0.7 - 0.015))
+    full, scratch, ppo, td3 = ([0.9, 0.87, 0.84], [0.95, 0.92, 0.89], [0.7, 0.67], [0.65, 0.62])
+    assert data["best_fql"] == "fql_scratch"
+    for name, (first, second) in {"success_fql_full_minus_best_peer": (full, ppo),
+                                  "success_best_fql_minus_best_peer_steps": (scratch, ppo),
+                                  "success_best_fql_minus_best_peer_wall": (scratch, td3)}.items():
+        difference, ci95, p = _welch_oracle(first, second)
+        assert metrics[name] == pytest.approx(difference)
+        assert (metrics[f"{name}_ci95"], metrics[f"{name}_p"]) == (pytest.approx(ci95), pytest.approx(p))
     assert metrics["trials_done"] == len(trials) and data["complete"]
+
+
+def _welch_oracle(first: list[float], second: list[float]) -> tuple[float, float, float]:
+    """Difference of means, 95 % half-width and two-sided p by the Welch–Satterthwaite formulas."""
+    a, b = np.var(first, ddof=1) / len(first), np.var(second, ddof=1) / len(second)
+    error = np.sqrt(a + b)
+    freedom = (a + b) ** 2 / (a**2 / (len(first) - 1) + b**2 / (len(second) - 1))
+    difference = np.mean(first) - np.mean(second)
+    return difference, stats.t.ppf(0.975, freedom) * error, 2 * stats.t.sf(abs(difference) / error, freedom)
+
+
+samples = st.lists(st.integers(0, 500).map(lambda goals: goals / 500), min_size=2, max_size=6)
+"""Success rates over 500 episodes, of 2 to 6 training seeds."""
+
+
+@given(samples, samples)
+def test_a_lead_agrees_with_the_welch_formulas_and_is_antisymmetric(first: list[float], second: list[float]) -> None:
+    assume(np.var(first) + np.var(second) > 0)
+    lead, back = peers.welch(first, second), peers.welch(second, first)
+    assert tuple(lead) == pytest.approx(_welch_oracle(first, second), rel=1e-6, abs=1e-9)
+    assert (back.difference, back.ci95, back.p) == (pytest.approx(-lead.difference), pytest.approx(lead.ci95),
+                                                    pytest.approx(lead.p))
+
+
+def test_a_lead_without_an_interval_is_none() -> None:
+    assert peers.welch([0.9], [0.5, 0.6]) is None, "one seed: no spread to estimate"
+    assert peers.welch([0.9, 0.9], [0.5, 0.5]) is None, "no spread on either side"
 
 
 def test_a_partial_protocol_reports_what_finished_and_is_not_complete(tmp_path: Path, settings: dict) -> None:
@@ -62,6 +100,8 @@ def test_a_partial_protocol_reports_what_finished_and_is_not_complete(tmp_path: 
     _write(tmp_path, [(trial, _success(trial)) for trial in trials])
     result = peers.summarise(settings, tmp_path)
     assert result["data"]["best_peer_wall"] is None and "success_best_peer_wall" not in result["metrics"]
+    assert "success_best_fql_minus_best_peer_wall" not in result["metrics"]
+    assert "success_best_fql_minus_best_peer_steps_ci95" in result["metrics"]
     assert result["metrics"]["trials_done"] == len(trials) and not result["data"]["complete"]
     json.dumps(result, allow_nan=False)
 
