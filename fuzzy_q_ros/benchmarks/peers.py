@@ -32,7 +32,7 @@ EVAL_SEED = 8 * 10**6
 """Held-out evaluation worlds of this protocol (apart from the seeds used while developing the learners)."""
 WALL_SECONDS = 600.0
 FULL = {"steps": DEFAULT_STEPS, "fuzzy_seeds": 5, "peer_seeds": 3, "eval_episodes": 500, "wall_seconds": WALL_SECONDS}
-QUICK = {"steps": 2000, "fuzzy_seeds": 2, "peer_seeds": 1, "eval_episodes": 5, "wall_seconds": 3.0}
+QUICK = {"steps": 1000, "fuzzy_seeds": 2, "peer_seeds": 1, "eval_episodes": 5, "wall_seconds": 2.0}
 BUDGETS = ("steps", "wall")
 """A peer row's budget: equal environment steps, or equal wall-clock (:data:`WALL_SECONDS`)."""
 RESULTS = Path(__file__).resolve().parents[2] / "bench" / "results" / "peers"
