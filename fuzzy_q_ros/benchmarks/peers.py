@@ -32,7 +32,7 @@ EVAL_SEED = 8 * 10**6
 """Held-out evaluation worlds of this protocol (apart from the seeds used while developing the learners)."""
 WALL_SECONDS = 600.0
 FULL = {"steps": DEFAULT_STEPS, "fuzzy_seeds": 5, "peer_seeds": 3, "eval_episodes": 500, "wall_seconds": WALL_SECONDS}
-QUICK = {"steps": 1000, "fuzzy_seeds": 2, "peer_seeds": 1, "eval_episodes": 5, "wall_seconds": 2.0}
+QUICK = {"steps": 1200, "fuzzy_seeds": 2, "peer_seeds": 1, "eval_episodes": 5, "wall_seconds": 2.0}
 BUDGETS = ("steps", "wall")
 """A peer row's budget: equal environment steps, or equal wall-clock (:data:`WALL_SECONDS`)."""
 RESULTS = Path(__file__).resolve().parents[2] / "bench" / "results" / "peers"
@@ -45,12 +45,11 @@ TUNED: dict[str, dict[str, Any]] = {
 results in ``bench/results/dqn_tuning/``, reasons in ``docs/decisions/0021-peers-protocol.md``)."""
 
 
-class Lead(NamedTuple):
-    """How far one row's mean success is above another's (negative: below), with Welch's interval."""
+class WelchInterval(NamedTuple):
+    """Welch's test of the difference of two rows' mean successes."""
 
-    difference: float
     ci95: float
-    """Half-width of the 95 % interval of ``difference``."""
+    """Half-width of the 95 % interval of the difference."""
     p: float
     """Two-sided p-value of no difference."""
 
@@ -86,11 +85,11 @@ def grouped(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
     return {name: sorted(members, key=lambda row: row["parameters"]["seed"]) for name, members in groups.items()}
 
 
-def welch(first: list[float], second: list[float]) -> Lead | None:
-    """Mean of ``first`` minus mean of ``second`` with Welch's 95 % interval and two-sided p-value (unequal
-    variances; scipy's ``ttest_ind``, whose precision warning on a side of identical values, say three seeds at 0 %,
-    is moot: that side's variance is exactly 0); None when a side has fewer than 2 samples or both have no spread (no
-    interval exists)."""
+def welch(first: list[float], second: list[float]) -> WelchInterval | None:
+    """Welch's 95 % interval and two-sided p-value of mean(``first``) - mean(``second``) (unequal variances; scipy's
+    ``ttest_ind``, whose precision warning on a side of identical values, say three seeds at 0 %, is moot: that side's
+    variance is exactly 0); None when a side has fewer than 2 samples or neither side any spread (no interval
+    exists)."""
     from scipy import stats
 
     if min(len(first), len(second)) < 2 or statistics.pvariance(first) + statistics.pvariance(second) == 0:
@@ -99,8 +98,7 @@ def welch(first: list[float], second: list[float]) -> Lead | None:
         warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)
         test = stats.ttest_ind(first, second, equal_var=False)
     interval = test.confidence_interval(0.95)
-    return Lead(statistics.fmean(first) - statistics.fmean(second), float(interval.high - interval.low) / 2,
-                float(test.pvalue))
+    return WelchInterval(float(interval.high - interval.low) / 2, float(test.pvalue))
 
 
 def table(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
@@ -153,9 +151,10 @@ def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
     best_fql = max((f"fql_{learner}" for learner in TRIAL_LEARNERS), key=lambda name: rows[name]["success"])
     samples = {name: [row["success_rate"] for row in members]
                for name, members in grouped(list(finished.values())).items()}
-    leads = {"success_fql_full_minus_best_peer": welch(samples["fql_full"], samples[best[""]]),
-             **{f"success_best_fql_minus_best_peer{budget}": welch(samples[best_fql], samples[name])
+    leads = {"success_fql_full_minus_best_peer": ("fql_full", best[""]),
+             **{f"success_best_fql_minus_best_peer{budget}": (best_fql, name)
                 for budget, name in best.items() if budget and name}}
+    tests = {metric: welch(samples[fuzzy], samples[peer]) for metric, (fuzzy, peer) in leads.items()}
     done = sum(row.get("status") == "done" for row in finished.values())
     return {
         "metrics": {
@@ -163,9 +162,9 @@ def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
                for suffix, key in (("", "success"), ("_ci95", "success_ci95"))},
             **{f"success_best_peer{budget}{suffix}": peers[name][key] for budget, name in best.items() if name
                for suffix, key in (("", "success"), ("_ci95", "success_ci95"))},
-            "success_fql_full_minus_best_peer": rows["fql_full"]["success"] - peers[best[""]]["success"],
-            **{f"{name}{suffix}": value for name, lead in leads.items() if lead
-               for suffix, value in (("", lead.difference), ("_ci95", lead.ci95), ("_p", lead.p))},
+            **{metric: rows[fuzzy]["success"] - rows[peer]["success"] for metric, (fuzzy, peer) in leads.items()},
+            **{f"{metric}_{field}": value for metric, test in tests.items() if test
+               for field, value in test._asdict().items()},
             "trials_done": done, "trials_failed": failed,
         },
         "data": {**{f"best_peer{budget}": name for budget, name in best.items()}, "best_fql": best_fql, "rows": rows,

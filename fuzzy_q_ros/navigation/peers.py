@@ -118,10 +118,10 @@ def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wa
                        world: WorldConfig, eval_episodes: int, eval_seed: int,
                        hyper: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Train ``peer`` with :func:`hyper_parameters` (``hyper``: overrides of its zoo entry) on ``observation`` for
-    ``steps`` environment steps, or, with ``wall_seconds`` > 0, for as many
-    as fit in that time on :data:`budget_clock` (measured on :data:`CALIBRATION_STEPS` steps first, so that the
-    schedules of the peer, e.g. DQN's exploration, span the run it gets; the budget also stops it), then act
-    greedily on the worlds of seeds ``eval_seed + i``; returns the measured fields."""
+    ``steps`` environment steps, or, with ``wall_seconds`` > 0, for as many as fit in what is left of that time on
+    :data:`budget_clock` after a timing run of :data:`CALIBRATION_STEPS` steps by a throw-away model (so that the
+    schedules of the peer, e.g. DQN's exploration, span the run it gets; ``wall_seconds`` after the timing run also
+    stops it), then act greedily on the worlds of seeds ``eval_seed + i``; returns the measured fields."""
     settings = hyper_parameters(peer, hyper or {})
     import torch
     from stable_baselines3.common.callbacks import BaseCallback

@@ -82,17 +82,25 @@ samples = st.lists(st.integers(0, 500).map(lambda goals: goals / 500), min_size=
 
 
 @given(samples, samples)
-def test_a_lead_agrees_with_the_welch_formulas_and_is_antisymmetric(first: list[float], second: list[float]) -> None:
-    assume(np.var(first) + np.var(second) > 0)
+def test_a_lead_agrees_with_the_welch_formulas_and_is_symmetric(first: list[float], second: list[float]) -> None:
+    assume(statistics.pvariance(first) + statistics.pvariance(second) > 0)
     lead, back = peers.welch(first, second), peers.welch(second, first)
-    assert tuple(lead) == pytest.approx(_welch_oracle(first, second), rel=1e-6, abs=1e-9)
-    assert (back.difference, back.ci95, back.p) == (pytest.approx(-lead.difference), pytest.approx(lead.ci95),
-                                                    pytest.approx(lead.p))
+    assert tuple(lead) == pytest.approx(_welch_oracle(first, second)[1:], rel=1e-6, abs=1e-9)
+    assert tuple(back) == pytest.approx(tuple(lead))
 
 
 def test_a_lead_without_an_interval_is_none() -> None:
     assert peers.welch([0.9], [0.5, 0.6]) is None, "one seed: no spread to estimate"
     assert peers.welch([0.9, 0.9], [0.5, 0.5]) is None, "no spread on either side"
+
+
+def test_a_lead_over_a_single_seed_row_has_its_difference_but_no_interval(tmp_path: Path, settings: dict) -> None:
+    settings = {**settings, "peer_seeds": 1}
+    _write(tmp_path, [(trial, _success(trial)) for trial in peers.protocol(settings)])
+    metrics = peers.summarise(settings, tmp_path)["metrics"]
+    assert metrics["success_best_fql_minus_best_peer_steps"] == pytest.approx((0.95 - 0.03) - 0.7)
+    assert not {key for key in metrics if key.endswith(("_minus_best_peer_ci95", "_minus_best_peer_steps_p"))}
+    json.dumps(metrics, allow_nan=False)
 
 
 def test_a_partial_protocol_reports_what_finished_and_is_not_complete(tmp_path: Path, settings: dict) -> None:

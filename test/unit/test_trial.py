@@ -125,3 +125,15 @@ def test_one_trial_of_each_learner_trains_reduces_and_evaluates() -> None:
 def test_the_scratch_learner_takes_no_design() -> None:
     with pytest.raises(FuzzyQError, match="takes no design"):
         Trial(learner="scratch", design={"sectors": 6})
+
+
+@pytest.mark.parametrize("results", ["peers", "dqn_tuning"])
+def test_every_committed_trial_is_still_a_valid_trial_with_its_identifier(results: str) -> None:
+    """A new check on the parameters must not strand finished trials: each committed row builds again, same id."""
+    from fuzzy_q_ros.benchmarks.peers import RESULTS
+    from fuzzy_q_ros.orchestration.sweep import rows
+
+    committed = rows(RESULTS.parent / results)
+    assert committed, f"no committed trials in bench/results/{results}"
+    for trial_id, row in committed.items():
+        assert Trial(**row["parameters"]).trial_id == trial_id
