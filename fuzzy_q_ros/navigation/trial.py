@@ -96,7 +96,7 @@ class Trial:
     """A peer's training wall-clock budget in seconds, which then replaces ``steps`` (0: ``steps``; a fuzzy learner
     takes only 0)."""
     design: Mapping[str, Any] = field(default_factory=dict)
-    """:class:`StateDesign` fields that differ from the default design (a fuzzy learner's but ``scratch``'s; a peer
+    """:class:`StateDesign` fields that differ from the default design (of any fuzzy learner but ``scratch``; a peer
     takes none, nor ``ranks``)."""
     hyper: Mapping[str, Any] = field(default_factory=dict)
     """:class:`FQLConfig` fields over :func:`learner_config` (steps, seed); of a peer, its hyper-parameters over its
