@@ -101,8 +101,9 @@ def welch(first: list[float], second: list[float]) -> WelchInterval | None:
     return WelchInterval(float(interval.high - interval.low) / 2, float(test.pvalue))
 
 
-def table(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
-    """Per row name: mean success, its 95 % half-width, n, and the medians of stored parameters, steps, seconds."""
+def table(groups: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, float]]:
+    """Per row name of :func:`grouped` trial rows: mean success, its 95 % half-width, n, and the medians of stored
+    parameters, steps, seconds."""
     from fuzzy_q_ros.orchestration.sweep import half_width
 
     return {name: {"success": statistics.fmean(r["success_rate"] for r in members),
@@ -111,7 +112,7 @@ def table(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
                    "stored_parameters": statistics.median(r["stored_parameters"] for r in members),
                    "steps": statistics.median(r["learned_steps"] for r in members),
                    "seconds": statistics.median(r["train_seconds"] for r in members)}
-            for name, members in sorted(grouped(rows).items())}
+            for name, members in sorted(groups.items())}
 
 
 def run(quick: bool) -> dict:
@@ -138,7 +139,8 @@ def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
 
     trials = protocol(settings)
     finished = {key: row for key, row in sweep.rows(out).items() if key in {t.trial_id for t in trials}}
-    rows = table(list(finished.values()))
+    groups = grouped(list(finished.values()))
+    rows = table(groups)
     peers = {name: values for name, values in rows.items() if not name.startswith("fql_")}
     absent = [f"fql_{learner}" for learner in TRIAL_LEARNERS if f"fql_{learner}" not in rows]
     if absent or not peers:
@@ -149,8 +151,7 @@ def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
     best = {suffix: max(names, key=lambda name: peers[name]["success"], default=None)
             for suffix, names in scopes.items()}
     best_fql = max((f"fql_{learner}" for learner in TRIAL_LEARNERS), key=lambda name: rows[name]["success"])
-    samples = {name: [row["success_rate"] for row in members]
-               for name, members in grouped(list(finished.values())).items()}
+    samples = {name: [row["success_rate"] for row in members] for name, members in groups.items()}
     leads = {"success_fql_full_minus_best_peer": ("fql_full", best[""]),
              **{f"success_best_fql_minus_best_peer{budget}": (best_fql, name)
                 for budget, name in best.items() if budget and name}}
