@@ -1,25 +1,31 @@
 # Two commands on a fresh machine: `make run` and `make test`. Set-up is idempotent: the venv is rebuilt only
-# when setup.py or package.xml change (stamp files), so repeated calls are fast.
+# when setup.py, package.xml or the constraints change (stamp files), so repeated calls are fast.
+# Every install takes its versions from requirements/constraints.txt (every dependency of every extra, pinned);
+# `make lock` regenerates it with pip-tools, on purpose and in its own commit.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.stamp-$(shell cat setup.py package.xml | sha1sum | cut -c1-12)
+CONSTRAINTS := requirements/constraints.txt
+PIP_VERSION := 26.3.1
+PIP_TOOLS_VERSION := 7.7.0
+PIP_INSTALL = $(BIN)/python -m pip install --quiet -c $(CONSTRAINTS)
+STAMP := $(VENV)/.stamp-$(shell cat setup.py package.xml $(CONSTRAINTS) | sha1sum | cut -c1-12)
 BENCH_STAMP := $(STAMP)-bench
 RUN_ARGS ?=
 
-.PHONY: setup run test test-fast bench clean
+.PHONY: setup run test test-fast test-extras bench lock clean
 
 setup: $(STAMP)
 
 $(STAMP):
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[ros,test]'
+	$(BIN)/python -m pip install --quiet pip==$(PIP_VERSION)
+	$(PIP_INSTALL) -e '.[ros,test]'
 	rm -f $(VENV)/.stamp-*
 	touch $@
 
 $(BENCH_STAMP): $(STAMP)
-	$(BIN)/python -m pip install --quiet -e '.[ros,test,bench]'
+	$(PIP_INSTALL) -e '.[ros,test,bench]'
 	touch $@
 
 run: $(STAMP)
@@ -41,5 +47,13 @@ bench: $(BENCH_STAMP)
 screenshot: $(STAMP)
 	tools/screenshot/run.sh runs/latest/fuzzy_q.rrd docs/img/recording.png
 
+# Regenerate the constraints from setup.py's extras with the newest versions of the day (pip-tools in its own venv,
+# so the lock tool does not pin itself into the project's venv); then run `make test` and commit the refresh alone.
+lock:
+	test -x .venv-lock/bin/pip-compile || $(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/python -m pip install --quiet pip==$(PIP_VERSION) pip-tools==$(PIP_TOOLS_VERSION)
+	.venv-lock/bin/pip-compile --quiet --upgrade --all-extras --strip-extras --allow-unsafe --no-emit-index-url \
+		--no-emit-find-links -o $(CONSTRAINTS) setup.py
+
 clean:
-	rm -rf $(VENV) build install log *.egg-info
+	rm -rf $(VENV) .venv-lock build install log *.egg-info

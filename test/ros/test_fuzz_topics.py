@@ -44,7 +44,10 @@ TAKE_TIMEOUT_S = 10.0
 
 ABSURD_F64 = [1e308, -1e308, 1.7976931348623157e308, math.nan, math.inf, -math.inf, 5e-324, 0.0]
 F64 = st.floats() | st.sampled_from(ABSURD_F64)
-F32 = st.floats(width=32) | st.sampled_from([3.4e38, -3.4e38, math.nan, math.inf, -math.inf, 1e-45])
+F32_MAX = float(np.finfo(np.float32).max)
+F32_TINY = float(np.finfo(np.float32).smallest_subnormal)
+F32 = st.floats(width=32) | st.sampled_from([F32_MAX, -F32_MAX, math.nan, math.inf, -math.inf, F32_TINY])
+"""float32 values, with the extremes float32 holds exactly (a value it cannot hold is refused by hypothesis)."""
 TEXT = st.text(st.characters(blacklist_categories=("Cs",)), max_size=10)
 VALUE_TEXT = st.one_of(
     st.sampled_from(["1" + "0" * 400, str(10**30), "9" * 5000, "1e308", "-1e308", "nan", "inf", "-1", "0", "1", "",
