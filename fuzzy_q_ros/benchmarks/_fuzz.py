@@ -7,23 +7,30 @@ so that it reaches the pairing or the world), the same with absurd values (1e308
 10**30, texts of 5,000 digits), or garbage and damaged bytes on the serialized subscriptions. ``fuzz_messages`` is
 the smallest count sent to one topic, ``fuzz_crashes`` the exceptions that left a node's callback,
 ``fuzz_uncounted`` the messages a node took without counting them or never took (sent minus counted, summed over
-the topics). test/ros/test_fuzz_topics.py is the same property with hypothesis, at 1,000 messages per topic.
+the topics). :class:`Feeder` and the accounting (:func:`sim_unsettled`, :func:`learner_unsettled`) are shared with
+test/ros/test_fuzz_topics.py, the same property with hypothesis at 1,000 messages per topic.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import tempfile
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 PERIOD = 100_000_000
-TAKE_TIMEOUT_S = 5.0
+"""The simulated step, in nanoseconds: the stamps a node expects advance by it."""
+SUBSCRIBE_TIMEOUT_S = 30.0
+TAKE_TIMEOUT_S = 10.0
+"""Seconds a node may take to take one message before it counts as lost."""
+LEARNER_SETTLED = ("stale", "repeated", "future", "duplicate", "window full", "filed")
+"""learner_node's counters of the messages it took without rejecting them."""
 ABSURD = (1e308, -1e308, math.nan, math.inf, -math.inf, 5e-324, 0.0, 1e6, -1e6)
 TEXTS = ("1" + "0" * 400, str(10**30), "9" * 5000, "1e308", "-1e308", "nan", "inf", "-1", "0", "1", "", "abc",
          "2,3", "0,0")
@@ -169,14 +176,23 @@ def monitor_message(draw: Draw, topic: str) -> object:
     return msg
 
 
-class Feeder:
-    """Feeds one node in this process through the middleware and accounts for every message."""
+class NotTakenError(RuntimeError):
+    """A message the target node never took (its ``taken`` count did not grow in :data:`TAKE_TIMEOUT_S`)."""
 
-    def __init__(self, context: object, target: object) -> None:
+
+class Feeder:
+    """Feeds one node in this process through the middleware, one message at a time, and counts what it sent.
+
+    The target and a feeder node share one executor; :meth:`send` publishes a message and spins until the target's
+    ``taken(topic)`` count grew, so that no sample is dropped by a KEEP_LAST history and every one must be accounted
+    for. The feeder owns the target from then on: :meth:`close` destroys both."""
+
+    def __init__(self, context: object, target: object, taken: Callable[[str], int]) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
         self.target = target
+        self.taken = taken
         self.node = rclpy.create_node("fuzz_feeder", context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(target)
@@ -186,36 +202,59 @@ class Feeder:
         self.lost = 0
 
     def publisher(self, msg_type: type, topic: str, qos: object) -> object:
+        """A publisher on ``topic``, returned once the target has subscribed to it."""
         publisher = self.node.create_publisher(msg_type, topic, qos)
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + SUBSCRIBE_TIMEOUT_S
         while publisher.get_subscription_count() == 0:
             if time.monotonic() > deadline:
                 raise RuntimeError(f"the node never subscribed to {topic}")
             self.executor.spin_once(timeout_sec=0.01)
         return publisher
 
-    def send(self, publisher: object, topic: str, msg: object, taken: Callable[[str], int]) -> None:
-        before = taken(topic)
+    def send(self, publisher: object, topic: str, msg: object) -> None:
+        """Publish ``msg`` and spin until the target took it; :class:`NotTakenError` if it never does, and an exception
+        out of the target's callback propagates (a test sees it with its traceback)."""
+        before = self.taken(topic)
         publisher.publish(msg)
         self.sent[topic] += 1
         deadline = time.monotonic() + TAKE_TIMEOUT_S
-        while taken(topic) == before:
+        while self.taken(topic) == before:
             if time.monotonic() > deadline:
-                self.lost += 1
-                return
-            try:
-                self.executor.spin_once(timeout_sec=0.01)
-            except Exception:
-                self.crashes += 1
-                return
+                raise NotTakenError(f"message {self.sent[topic]} on {topic} was never taken")
+            self.executor.spin_once(timeout_sec=0.01)
 
-    def uncounted(self, taken: Callable[[str], int]) -> int:
-        return sum(abs(sent - taken(topic)) for topic, sent in self.sent.items())
+    def offer(self, publisher: object, topic: str, msg: object) -> None:
+        """:meth:`send`, counting a message never taken in ``lost`` and an exception out of a callback in
+        ``crashes`` instead of raising: the bench measures them."""
+        try:
+            self.send(publisher, topic, msg)
+        except NotTakenError:
+            self.lost += 1
+        except Exception:
+            self.crashes += 1
+
+    def uncounted(self) -> int:
+        """Messages sent but not counted by ``taken`` (or counted twice), summed over the topics."""
+        return sum(abs(sent - self.taken(topic)) for topic, sent in self.sent.items())
 
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
         self.target.destroy_node()
+
+
+def sim_unsettled(counters: dict[str, int]) -> int:
+    """Commands sim_node took but neither accepted nor rejected with a reason (0 when every one is accounted for)."""
+    rejected = sum(count for key, count in counters.items() if key.startswith("rejected_"))
+    return abs(counters["commands"] - counters["accepted"] - rejected)
+
+
+def learner_unsettled(counters: dict[str, int], received: int) -> int:
+    """Of ``received`` messages, those learner_node neither filed, set aside (stale, repeated, future, duplicate,
+    window full) nor rejected with a reason (0 when every one is accounted for)."""
+    settled = sum(counters[key] for key in LEARNER_SETTLED)
+    rejected = sum(count for key, count in counters.items() if key.startswith("rejected "))
+    return abs(received - settled - rejected)
 
 
 def fuzz_metrics(per_topic: int, seed: int = 0) -> dict[str, int]:
@@ -239,76 +278,58 @@ def fuzz_metrics(per_topic: int, seed: int = 0) -> dict[str, int]:
     lease = reserve_domain()
     context = rclpy.context.Context()
     rclpy.init(context=context, domain_id=lease.domain_id)
-    sent, crashes, uncounted = [], 0, 0
-    try:
-        sim = SimNode(context=context, parameter_overrides=[Parameter("layout", value="empty")])
-        feeder = Feeder(context, sim)
-        try:
-            commands = feeder.publisher(TwistStamped, cv.CMD_VEL_TOPIC, cv.COMMAND_QOS)
+    feeders: list[Feeder] = []
+    uncounted = 0
 
-            def sim_taken(_topic: str) -> int:
-                return sim.counters["commands"]
-            for _ in range(per_topic):
-                data = command_bytes(draw, sim.step_counter * PERIOD)
-                feeder.send(commands, cv.CMD_VEL_TOPIC, draw.garbage(data) if draw.chance(0.1) else data, sim_taken)
-            refused = sum(count for key, count in sim.counters.items() if key.startswith("rejected_"))
-            uncounted += feeder.uncounted(sim_taken) + abs(sim.counters["commands"] - sim.counters["accepted"]
-                                                           - refused) + feeder.lost
+    @contextlib.contextmanager
+    def feeding(target: object, taken: Callable[[str], int]) -> Iterator[Feeder]:
+        feeder = Feeder(context, target, taken)
+        feeders.append(feeder)
+        try:
+            yield feeder
         finally:
-            sent.extend(feeder.sent.values())
-            crashes += feeder.crashes
             feeder.close()
 
+    try:
+        sim = SimNode(context=context, parameter_overrides=[Parameter("layout", value="empty")])
+        with feeding(sim, lambda _topic: sim.counters["commands"]) as feeder:
+            commands = feeder.publisher(TwistStamped, cv.CMD_VEL_TOPIC, cv.COMMAND_QOS)
+            for _ in range(per_topic):
+                data = command_bytes(draw, sim.step_counter * PERIOD)
+                feeder.offer(commands, cv.CMD_VEL_TOPIC, draw.garbage(data) if draw.chance(0.1) else data)
+            uncounted += feeder.uncounted() + sim_unsettled(sim.counters) + feeder.lost
+
         learner = LearnerNode(context=context, parameter_overrides=[Parameter("checkpoint_out", value="")])
-        feeder = Feeder(context, learner)
-        try:
+        with feeding(learner, lambda topic: learner.counters[f"received {topic}"]) as feeder:
             builders = {cv.SCAN_TOPIC: scan_bytes, cv.GOAL_TOPIC: goal_bytes, cv.STEP_TOPIC: status_bytes}
             publishers = {topic: feeder.publisher(DiagnosticArray if topic == cv.STEP_TOPIC else LaserScan, topic,
                                                   cv.STATE_QOS) for topic in builders}
-
-            def learner_taken(topic: str) -> int:
-                return learner.counters[f"received {topic}"]
             for _ in range(per_topic):
                 for topic, build in builders.items():
                     data = build(draw, max(learner.last_stamp, 0) + PERIOD)
-                    feeder.send(publishers[topic], topic, draw.garbage(data) if draw.chance(0.1) else data,
-                                learner_taken)
-            settled = sum(learner.counters[key] for key in ("stale", "repeated", "future", "duplicate",
-                                                            "window full", "filed"))
-            rejected = sum(count for key, count in learner.counters.items() if key.startswith("rejected "))
-            uncounted += feeder.uncounted(learner_taken) + abs(sum(feeder.sent.values()) - settled - rejected) \
+                    feeder.offer(publishers[topic], topic, draw.garbage(data) if draw.chance(0.1) else data)
+            uncounted += feeder.uncounted() + learner_unsettled(learner.counters, sum(feeder.sent.values())) \
                 + feeder.lost
-        finally:
-            sent.extend(feeder.sent.values())
-            crashes += feeder.crashes
-            feeder.close()
 
         with tempfile.TemporaryDirectory(prefix="fuzzy_q_fuzz_") as tmp:
             monitor = MonitorNode(context=context, parameter_overrides=[
                 Parameter("recording_path", value=str(Path(tmp) / "fuzz.rrd"))])
-            feeder = Feeder(context, monitor)
-            try:
+            with feeding(monitor, lambda topic: monitor.accepted[topic] + monitor.rejected[topic]) as feeder:
                 kinds = {cv.EPISODE_TOPIC: (DiagnosticArray, cv.STATE_QOS),
                          cv.REDUCTION_TOPIC: (DiagnosticArray, cv.STATE_QOS),
                          cv.SINGULAR_VALUES_TOPIC: (Float64MultiArray, cv.STATE_QOS),
                          cv.ARENA_TOPIC: (MarkerArray, cv.ARENA_QOS), cv.POSE_TOPIC: (PoseStamped, cv.STATE_QOS),
                          cv.SCAN_SAMPLED_TOPIC: (LaserScan, cv.STATE_QOS)}
                 publishers = {topic: feeder.publisher(kind, topic, qos) for topic, (kind, qos) in kinds.items()}
-
-                def monitor_taken(topic: str) -> int:
-                    return monitor.accepted[topic] + monitor.rejected[topic]
                 for _ in range(per_topic):
                     for topic in kinds:
                         msg = (scan_bytes(draw, 0) if topic == cv.SCAN_SAMPLED_TOPIC
                                else monitor_message(draw, topic))
-                        feeder.send(publishers[topic], topic, msg, monitor_taken)
+                        feeder.offer(publishers[topic], topic, msg)
                 monitor.on_second()
-                uncounted += feeder.uncounted(monitor_taken) + feeder.lost
-            finally:
-                sent.extend(feeder.sent.values())
-                crashes += feeder.crashes
-                feeder.close()
+                uncounted += feeder.uncounted() + feeder.lost
     finally:
         rclpy.try_shutdown(context=context)
         lease.release()
-    return {"fuzz_messages": min(sent), "fuzz_crashes": crashes, "fuzz_uncounted": uncounted}
+    return {"fuzz_messages": min(sent for feeder in feeders for sent in feeder.sent.values()),
+            "fuzz_crashes": sum(feeder.crashes for feeder in feeders), "fuzz_uncounted": uncounted}

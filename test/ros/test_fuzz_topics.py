@@ -2,14 +2,15 @@
 the absurd values of docs/threat-model.md among them (a command of 1e308, ``stored_full`` = 10**400, ``episode`` =
 10**30, far-future stamps, garbage bytes); each node keeps running and counts every message it took (accepted +
 rejected = sent). The nodes run in this process, fed by a second node through the middleware (loopback), one
-message at a time so that no sample is dropped by a KEEP_LAST history and every one must be accounted for."""
+message at a time so that no sample is dropped by a KEEP_LAST history and every one must be accounted for: the
+feeder and the accounting are those of ``fuzzy_q bench reliability`` (:mod:`fuzzy_q_ros.benchmarks._fuzz`), the
+hypothesis strategies that draw the messages are this module's."""
 
 from __future__ import annotations
 
 import math
 import struct
 import time
-from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
@@ -29,18 +30,17 @@ from sensor_msgs.msg import LaserScan  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
+from fuzzy_q_ros.benchmarks._fuzz import PERIOD, TAKE_TIMEOUT_S, Feeder, learner_unsettled, sim_unsettled  # noqa: E402
 from msg_tools import cdr  # noqa: E402
 from msg_tools import conversions as cv  # noqa: E402
 
 pytestmark = pytest.mark.ros
-PERIOD = 100_000_000
 PER_TOPIC = 1_000
 BATCH = 2
 EXAMPLES = PER_TOPIC // BATCH + 10
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.large_base_example])
-TAKE_TIMEOUT_S = 10.0
 
 ABSURD_F64 = [1e308, -1e308, 1.7976931348623157e308, math.nan, math.inf, -math.inf, 5e-324, 0.0]
 F64 = st.floats() | st.sampled_from(ABSURD_F64)
@@ -192,40 +192,6 @@ def garbage(valid: st.SearchStrategy[Build]) -> st.SearchStrategy[Build]:
     return raw | damaged()
 
 
-class Harness:
-    """A target node and a feeder node on one executor in this process; messages go through the middleware."""
-
-    def __init__(self, context: object, target: object) -> None:
-        self.target = target
-        self.feeder = rclpy.create_node("fuzz_feeder", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(target)
-        self.executor.add_node(self.feeder)
-        self.sent: Counter[str] = Counter()
-
-    def publisher(self, msg_type: type, topic: str, qos: object) -> object:
-        publisher = self.feeder.create_publisher(msg_type, topic, qos)
-        deadline = time.monotonic() + TAKE_TIMEOUT_S
-        while publisher.get_subscription_count() == 0:
-            assert time.monotonic() < deadline, f"the node never subscribed to {topic}"
-            self.executor.spin_once(timeout_sec=0.01)
-        return publisher
-
-    def send(self, publisher: object, topic: str, msg: object, taken: Callable[[str], int]) -> None:
-        """Publish one message and spin until the node has taken it (``taken(topic)`` grew)."""
-        before = taken(topic)
-        publisher.publish(msg)
-        self.sent[topic] += 1
-        deadline = time.monotonic() + TAKE_TIMEOUT_S
-        while taken(topic) == before:
-            assert time.monotonic() < deadline, f"message {self.sent[topic]} on {topic} was never taken"
-            self.executor.spin_once(timeout_sec=0.01)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.feeder.destroy_node()
-
-
 VELOCITY = st.tuples(F64, F64, F64)
 COMMANDS = st.one_of(
     st.tuples(st.just("answer"), VELOCITY),
@@ -252,61 +218,52 @@ def test_sim_node_takes_any_command_and_counts_each(ros_context: object) -> None
     from sim_node.node import SimNode
 
     node = SimNode(context=ros_context, parameter_overrides=[Parameter("layout", value="empty")])
-    harness = Harness(ros_context, node)
+    feeder = Feeder(ros_context, node, lambda _topic: node.counters["commands"])
     try:
-        commands = harness.publisher(TwistStamped, cv.CMD_VEL_TOPIC, cv.COMMAND_QOS)
-
-        def taken(_topic: str) -> int:
-            return node.counters["commands"]
+        commands = feeder.publisher(TwistStamped, cv.CMD_VEL_TOPIC, cv.COMMAND_QOS)
 
         def current() -> int:
             return node.step_counter * PERIOD
 
         plain_twist = cdr.HEADER_LE + struct.pack("<6d", 1e308, 0.0, 0.0, 0.0, 0.0, 0.0)
         for linear, angular in (((1e308, 0.0, 0.0), (0.0, 0.0, 0.0)), ((1e308, 1e308, 0.0), (0.0, 0.0, 1e308))):
-            harness.send(commands, cv.CMD_VEL_TOPIC, cdr.twist_stamped(*stamp_of(current(), 0), "", linear, angular),
-                         taken)
-        harness.send(commands, cv.CMD_VEL_TOPIC, plain_twist, taken)
+            feeder.send(commands, cv.CMD_VEL_TOPIC, cdr.twist_stamped(*stamp_of(current(), 0), "", linear, angular))
+        feeder.send(commands, cv.CMD_VEL_TOPIC, plain_twist)
         assert node.counters["rejected_out_of_range"] == 2 and node.counters["steps"] == 2
 
         @FUZZ
         @given(st.lists(COMMANDS, min_size=BATCH, max_size=BATCH))
         def feed(items: list[tuple]) -> None:
             for item in items:
-                harness.send(commands, cv.CMD_VEL_TOPIC, command_bytes(item, current()), taken)
+                feeder.send(commands, cv.CMD_VEL_TOPIC, command_bytes(item, current()))
 
         feed()
         counters = node.counters
-        assert harness.sent[cv.CMD_VEL_TOPIC] >= PER_TOPIC
-        assert counters["commands"] == harness.sent[cv.CMD_VEL_TOPIC]
-        assert counters["commands"] == counters["accepted"] + sum(
-            count for key, count in counters.items() if key.startswith("rejected_"))
+        assert feeder.sent[cv.CMD_VEL_TOPIC] >= PER_TOPIC
+        assert counters["commands"] == feeder.sent[cv.CMD_VEL_TOPIC] and feeder.uncounted() == 0
+        assert sim_unsettled(counters) == 0, f"every command accepted or rejected with a reason: {dict(counters)}"
         assert counters["steps"] + counters["episodes"] - 1 == (
             counters["accepted"] + counters["rejected_non_finite"] + counters["rejected_out_of_range"]), \
             "every command that answered the current observation made one step, no other did"
         for reason in ("stale", "duplicate", "future", "malformed", "non_finite", "out_of_range"):
             assert counters[f"rejected_{reason}"] > 0, reason
         before = node.step_counter
-        harness.send(commands, cv.CMD_VEL_TOPIC, cv.serialize_command((0.1, 0.0, 0.0), current()), taken)
+        feeder.send(commands, cv.CMD_VEL_TOPIC, cv.serialize_command((0.1, 0.0, 0.0), current()))
         assert node.step_counter == before + 1, "the sim still steps on the right command"
     finally:
-        harness.close()
-        node.destroy_node()
+        feeder.close()
 
 
 def test_learner_node_takes_any_step_message_and_counts_each(ros_context: object) -> None:
     from fuzzy_q_ros.nodes.learner_node import LearnerNode
 
     node = LearnerNode(context=ros_context, parameter_overrides=[Parameter("checkpoint_out", value="")])
-    harness = Harness(ros_context, node)
+    feeder = Feeder(ros_context, node, lambda topic: node.counters[f"received {topic}"])
     try:
         topics = {cv.SCAN_TOPIC: scans(st.sampled_from([16, 16, 0, 1, 40])),
                   cv.GOAL_TOPIC: goals(), cv.STEP_TOPIC: statuses()}
-        publishers = {topic: harness.publisher(DiagnosticArray if topic == cv.STEP_TOPIC else LaserScan, topic,
-                                               cv.STATE_QOS) for topic in topics}
-
-        def taken(topic: str) -> int:
-            return node.counters[f"received {topic}"]
+        publishers = {topic: feeder.publisher(DiagnosticArray if topic == cv.STEP_TOPIC else LaserScan, topic,
+                                              cv.STATE_QOS) for topic in topics}
 
         def base() -> int:
             return max(node.last_stamp, 0) + PERIOD
@@ -316,29 +273,25 @@ def test_learner_node_takes_any_step_message_and_counts_each(ros_context: object
                             for topic, valid in topics.items()}))
         def feed(items: list[tuple[str, Build]]) -> None:
             for topic, build in items:
-                harness.send(publishers[topic], topic, build(base()), taken)
+                feeder.send(publishers[topic], topic, build(base()))
 
         feed()
         absurd_reward = (("episode", "0"), ("step", "1"), ("reward", repr(1e308)), ("terminated", "0"),
                          ("truncated", "0"))
-        harness.send(publishers[cv.STEP_TOPIC], cv.STEP_TOPIC, cdr.diagnostic_array(
-            *stamp_of(base(), 0), "", [cdr.StatusFields(0, "sim_node/step", "running", "", absurd_reward)]), taken)
+        feeder.send(publishers[cv.STEP_TOPIC], cv.STEP_TOPIC, cdr.diagnostic_array(
+            *stamp_of(base(), 0), "", [cdr.StatusFields(0, "sim_node/step", "running", "", absurd_reward)]))
         counters = node.counters
         for topic in topics:
-            assert harness.sent[topic] >= PER_TOPIC, topic
-            assert counters[f"received {topic}"] == harness.sent[topic], topic
-        received = sum(harness.sent.values())
-        settled = sum(counters[key] for key in ("stale", "repeated", "future", "duplicate", "window full",
-                                                       "filed"))
-        rejected = sum(count for key, count in counters.items() if key.startswith("rejected "))
-        assert received == settled + rejected, f"every message counted once: {dict(counters)}"
+            assert feeder.sent[topic] >= PER_TOPIC, topic
+            assert counters[f"received {topic}"] == feeder.sent[topic], topic
+        assert learner_unsettled(counters, sum(feeder.sent.values())) == 0, \
+            f"every message counted once: {dict(counters)}"
         assert counters["rejected /fuzzy_q/step: reward out of range"] > 0, "at least the well-formed 1e308"
         assert counters["future"] > 0 and counters["rejected /scan: malformed"] > 0, dict(counters)
         assert np.all(np.isfinite(node.lifecycle.learner.value_function.q)), "no absurd value reached Q"
         node.publish_diagnostics()
     finally:
-        harness.close()
-        node.destroy_node()
+        feeder.close()
 
 
 def interleaved(strategies: dict[str, st.SearchStrategy]) -> st.SearchStrategy[list[tuple[str, object]]]:
@@ -411,7 +364,7 @@ def test_monitor_node_takes_any_value_on_every_topic_and_counts_each(ros_context
 
     node = MonitorNode(context=ros_context, parameter_overrides=[
         Parameter("recording_path", value=str(tmp_path / "fuzz.rrd")), Parameter("arena_every_n_steps", value=1)])
-    harness = Harness(ros_context, node)
+    feeder = Feeder(ros_context, node, lambda topic: node.accepted[topic] + node.rejected[topic])
     try:
         sampled = scans(st.sampled_from([16, 16, 0, 3])).map(lambda build: build(0))
         topics = {
@@ -424,35 +377,31 @@ def test_monitor_node_takes_any_value_on_every_topic_and_counts_each(ros_context
             cv.POSE_TOPIC: (PoseStamped, cv.STATE_QOS, poses()),
             cv.SCAN_SAMPLED_TOPIC: (LaserScan, cv.STATE_QOS, sampled),
         }
-        publishers = {topic: harness.publisher(kind, topic, qos) for topic, (kind, qos, _) in topics.items()}
-
-        def taken(topic: str) -> int:
-            return node.accepted[topic] + node.rejected[topic]
+        publishers = {topic: feeder.publisher(kind, topic, qos) for topic, (kind, qos, _) in topics.items()}
 
         absurd_reduction = cv.encode_reduction(cv.ReductionInfo((2, 3), 0.1, 100, 10, (3, 4)), 0)
         absurd_reduction.status[0].values[2].value = str(10**400)
         absurd_episode = cv.encode_episodes([cv.EpisodeResult(1, "goal", 1.0, 5, 0.5, 0.5, 0.0, 0.1, 9)], 0)
         absurd_episode.status[0].values[0].value = str(10**30)
-        harness.send(publishers[cv.REDUCTION_TOPIC], cv.REDUCTION_TOPIC, absurd_reduction, taken)
-        harness.send(publishers[cv.EPISODE_TOPIC], cv.EPISODE_TOPIC, absurd_episode, taken)
+        feeder.send(publishers[cv.REDUCTION_TOPIC], cv.REDUCTION_TOPIC, absurd_reduction)
+        feeder.send(publishers[cv.EPISODE_TOPIC], cv.EPISODE_TOPIC, absurd_episode)
         assert node.rejected[cv.REDUCTION_TOPIC] == node.rejected[cv.EPISODE_TOPIC] == 1
 
         @FUZZ
         @given(interleaved({topic: strategy for topic, (_, _, strategy) in topics.items()}))
         def feed(items: list[tuple[str, object]]) -> None:
             for topic, msg in items:
-                harness.send(publishers[topic], topic, msg, taken)
+                feeder.send(publishers[topic], topic, msg)
 
         feed()
         for topic in topics:
-            assert harness.sent[topic] >= PER_TOPIC, topic
-            assert taken(topic) == harness.sent[topic], topic
+            assert feeder.sent[topic] >= PER_TOPIC, topic
             assert node.rejected[topic] > 0, topic
+        assert feeder.uncounted() == 0, "every message accepted or rejected, once"
         node.on_second()
         node.recording.flush()
     finally:
-        harness.close()
-        node.destroy_node()
+        feeder.close()
 
 
 def test_a_restarted_monitor_survives_the_latched_absurd_reports(ros_context: object, tmp_path: Path) -> None:
