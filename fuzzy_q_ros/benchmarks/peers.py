@@ -2,11 +2,11 @@
 
 Protocol (:data:`FULL`): the fuzzy learners (the full rule base, its HOSVD at the default ranks, and the reduced
 form learned from Q̃ = 0, ``scratch``) for the default 300,000 steps on 5 training seeds; SB3 DQN, PPO and TD3 with
-RL Baselines3 Zoo hyper-parameters (:mod:`fuzzy_q_ros.navigation.peers`; DQN's tuned by a sweep instead:
+RL Baselines3 Zoo hyper-parameters (:mod:`fuzzy_q_ros.experiments.peers`; DQN's tuned by a sweep instead:
 :data:`TUNED`), each on the fuzzy learner's features and on the raw observation, on 3 training seeds, at equal
 environment steps (300,000) and at equal wall-clock (the 10 minutes `make run` may take on 2 cores, counted on the
-trial process's CPU time: :data:`~fuzzy_q_ros.navigation.peers.budget_clock`). Every trial is evaluated greedily on
-the same 500 held-out worlds (seeds :data:`EVAL_SEED` + i). For each row: mean success with its 95 % interval
+trial process's CPU time: :data:`~fuzzy_q_ros.experiments.peers.budget_clock`). Every trial is evaluated greedily on
+the same 500 held-out worlds (seeds :data:`PEERS_EVAL_SEED` + i). For each row: mean success with its 95 % interval
 (Student t over the training seeds), stored parameters, steps, wall time.
 
 The trials' results are kept in ``bench/results/peers/trials.jsonl`` (resumable: a run continues where the last
@@ -23,12 +23,12 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.experiments.trial import Trial
 from fuzzy_q_ros.navigation.defaults import DEFAULT_STEPS, OBSERVATIONS, PEERS, TRIAL_LEARNERS
-from fuzzy_q_ros.navigation.trial import Trial
 
 NAME = "peers"
 TARGETS = {"success_fql_full_minus_best_peer": ">= 0"}
-EVAL_SEED = 8 * 10**6
+PEERS_EVAL_SEED = 8 * 10**6
 """Held-out evaluation worlds of this protocol (apart from the seeds used while developing the learners)."""
 WALL_SECONDS = 600.0
 FULL = {"steps": DEFAULT_STEPS, "fuzzy_seeds": 5, "peer_seeds": 3, "eval_episodes": 500, "wall_seconds": WALL_SECONDS}
@@ -41,7 +41,7 @@ TUNED: dict[str, dict[str, Any]] = {
             "exploration_fraction": 0.5, "exploration_final_eps": 0.05, "batch_size": 32, "net_arch": [64, 64]},
 }
 """The peers whose zoo entry fails on this task, with the overrides of the best trial of their tuning sweep
-(``bench/sweeps/dqn_tuning.yaml``: greedy success on validation worlds 9·10^6 + i, apart from :data:`EVAL_SEED`;
+(``bench/sweeps/dqn_tuning.yaml``: greedy success on validation worlds 9·10^6 + i, apart from :data:`PEERS_EVAL_SEED`;
 results in ``bench/results/dqn_tuning/``, reasons in ``docs/decisions/0021-peers-protocol.md``)."""
 
 
@@ -56,7 +56,7 @@ class WelchInterval(NamedTuple):
 
 def protocol(settings: dict[str, Any]) -> list[Trial]:
     """Every trial of the protocol (module docstring)."""
-    common = {"eval_episodes": settings["eval_episodes"], "eval_seed": EVAL_SEED}
+    common = {"eval_episodes": settings["eval_episodes"], "eval_seed": PEERS_EVAL_SEED}
     trials = [Trial(learner=learner, seed=seed, steps=settings["steps"], **common)
               for learner in TRIAL_LEARNERS for seed in range(settings["fuzzy_seeds"])]
     for peer in PEERS:
@@ -169,7 +169,7 @@ def summarise(settings: dict[str, Any], out: Path, failed: int = 0) -> dict:
             "trials_done": done, "trials_failed": failed,
         },
         "data": {**{f"best_peer{budget}": name for budget, name in best.items()}, "best_fql": best_fql, "rows": rows,
-                 "settings": settings, "eval_seed_first": EVAL_SEED, "trials": len(trials),
+                 "settings": settings, "eval_seed_first": PEERS_EVAL_SEED, "trials": len(trials),
                  "complete": done == len(trials) and not failed},
     }
 

@@ -15,7 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from fuzzy_q_ros.navigation.trial import Trial, run_trial
+from fuzzy_q_ros.experiments.trial import Trial, run_trial
 from fuzzy_q_ros.orchestration import sweep
 
 NAME = "sweep"

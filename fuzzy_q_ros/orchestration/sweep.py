@@ -1,6 +1,6 @@
 """A sweep of in-process trials on Ray: a local Ray by default, or an existing cluster.
 
-Each :class:`~fuzzy_q_ros.navigation.trial.Trial` is one Ray task of one CPU. A task whose worker dies or whose
+Each :class:`~fuzzy_q_ros.experiments.trial.Trial` is one Ray task of one CPU. A task whose worker dies or whose
 trial raises is retried once by Ray (``max_retries=1``, ``retry_exceptions=True``); a trial that fails again is
 written to the results with ``status: failed`` and its error, and reported, never dropped. Every result is appended
 to ``trials.jsonl`` as soon as it arrives, so a sweep that is stopped and started again runs only the trials that
@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.trial import Trial, run_trial
+from fuzzy_q_ros.experiments.trial import Trial, run_trial
 
 RESULTS = "trials.jsonl"
 TABLE = "trials.csv"

@@ -8,10 +8,10 @@ import importlib.util
 import numpy as np
 import pytest
 
-from fuzzy_q_ros.navigation.peer_settings import hyper_parameters
-from fuzzy_q_ros.navigation.peers import _model
+from fuzzy_q_ros.experiments.peer_settings import hyper_parameters
+from fuzzy_q_ros.experiments.peers import _model
+from fuzzy_q_ros.experiments.trial import Trial, run_trial
 from fuzzy_q_ros.navigation.state import StateDesign
-from fuzzy_q_ros.navigation.trial import Trial, run_trial
 from sim_node.world_config import WorldConfig
 
 

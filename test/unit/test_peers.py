@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from fuzzy_q_ros.experiments.peers import HEADINGS, environment
 from fuzzy_q_ros.navigation.agent import NavigationAgent
-from fuzzy_q_ros.navigation.peers import HEADINGS, environment
 from fuzzy_q_ros.navigation.state import StateBuilder, StateDesign
 from fuzzy_q_ros.navigation.training import run_episode
 from sim_node.world import World

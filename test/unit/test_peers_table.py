@@ -17,7 +17,7 @@ from scipy import stats
 
 from fuzzy_q_ros.benchmarks import peers
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.trial import Trial
+from fuzzy_q_ros.experiments.trial import Trial
 
 
 def _write(out: Path, rows: list[tuple[Trial, float]]) -> None:
@@ -135,7 +135,7 @@ def test_the_tuned_peers_are_the_best_committed_tuning_trial_and_every_protocol_
     assert best["parameters"]["learner"] == "dqn" and best["parameters"]["hyper"] == peers.TUNED["dqn"]
     first = {row["parameters"]["eval_seed"] for row in tuning}
     episodes = max(row["parameters"]["eval_episodes"] for row in tuning)
-    held_out = range(peers.EVAL_SEED, peers.EVAL_SEED + peers.FULL["eval_episodes"])
+    held_out = range(peers.PEERS_EVAL_SEED, peers.PEERS_EVAL_SEED + peers.FULL["eval_episodes"])
     assert all(seed + episodes <= held_out.start or seed >= held_out.stop for seed in first)
     assert any(row["parameters"]["hyper"] == {} for row in tuning), "the zoo entry itself was among the candidates"
     protocol = peers.protocol(peers.FULL)

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.peer_settings import ZOO, hyper_parameters
-from fuzzy_q_ros.navigation.trial import Trial, expand, run_trial
+from fuzzy_q_ros.experiments.peer_settings import ZOO, hyper_parameters
+from fuzzy_q_ros.experiments.trial import Trial, expand, run_trial
 
 
 def test_grid_times_seeds_with_every_parameter_kind() -> None:

@@ -1,5 +1,5 @@
 """`fuzzy_q sweep SPEC.yaml [--out DIR] [--address HOST:PORT] [--workers N] [--no-plots] [--json]`: a grid and/or
-random sweep of in-process trials on Ray (:mod:`fuzzy_q_ros.navigation.trial` for the specification,
+random sweep of in-process trials on Ray (:mod:`fuzzy_q_ros.experiments.trial` for the specification,
 :mod:`fuzzy_q_ros.orchestration.sweep` for the runner).
 
 Writes ``DIR/trials.jsonl`` (every result as it arrives), ``DIR/trials.csv`` (one row per trial: every parameter,
@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fuzzy_q_ros.navigation.trial import expand
+    from fuzzy_q_ros.experiments.trial import expand
     from fuzzy_q_ros.orchestration.sweep import plot, run_sweep
 
     try:

@@ -14,7 +14,7 @@ Observations and actions:
 Hyper-parameters: RL Baselines3 Zoo (``hyperparams/{dqn,ppo,td3}.yml``), the entries of its closest tasks — a
 low-dimensional vector observation, a shaped reward and terminal success / crash: ``LunarLander-v2`` for DQN,
 ``LunarLanderContinuous-v2`` for PPO and TD3 — with this task's step budget
-(:data:`~fuzzy_q_ros.navigation.peer_settings.ZOO`), and a sweep's overrides.
+(:data:`~fuzzy_q_ros.experiments.peer_settings.ZOO`), and a sweep's overrides.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ import gymnasium
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.defaults import OBSERVATIONS
-from fuzzy_q_ros.navigation.peer_settings import NOISES, hyper_parameters
+from fuzzy_q_ros.experiments.peer_settings import NOISES, hyper_parameters
+from fuzzy_q_ros.navigation.defaults import CURVE_EVERY, OBSERVATIONS, ROLLING_WINDOW
 from fuzzy_q_ros.navigation.state import StateBuilder, StateDesign
 from sim_node.env import FuzzyQNavEnv
 from sim_node.world_config import WorldConfig
@@ -121,7 +121,8 @@ def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wa
     ``steps`` environment steps, or, with ``wall_seconds`` > 0, for as many as fit in what is left of that time on
     :data:`budget_clock` after a timing run of :data:`CALIBRATION_STEPS` steps by a throw-away model (so that the
     schedules of the peer, e.g. DQN's exploration, span the run it gets; ``wall_seconds`` after the timing run also
-    stops it), then act greedily on the worlds of seeds ``eval_seed + i``; returns the measured fields."""
+    stops it), then act greedily on the worlds of seeds ``eval_seed + i``; returns the measured fields (the whole
+    training curve, which :func:`~fuzzy_q_ros.experiments.trial.run_trial` thins)."""
     settings = hyper_parameters(peer, hyper or {})
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -146,8 +147,8 @@ def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wa
             for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
                 if done:
                     outcomes.append(info.get("outcome") == "goal")
-                    if len(outcomes) % 20 == 0:
-                        recent = outcomes[-200:]
+                    if len(outcomes) % CURVE_EVERY == 0:
+                        recent = outcomes[-ROLLING_WINDOW:]
                         curve.append((int(self.num_timesteps), sum(recent) / len(recent)))
             return not (wall_seconds and budget_clock() - budget_began >= wall_seconds)
 
@@ -173,7 +174,7 @@ def train_and_evaluate(peer: str, observation: str, *, seed: int, steps: int, wa
             "timeout_rate": results.count("timeout") / count, "stored_parameters": int(stored),
             "learned_steps": learned, "episodes": len(outcomes), "train_seconds": train_seconds,
             "train_cpu_seconds": train_cpu_seconds,
-            "seconds": time.perf_counter() - began, "curve": curve[:: max(1, math.ceil(len(curve) / 50))],
+            "seconds": time.perf_counter() - began, "curve": curve,
             "host": socket.gethostname(), "worker_pid": os.getpid()}
 
 

@@ -21,7 +21,7 @@ Parameters: ``learner`` (``full``, ``reduced``, ``scratch``, or a peer: ``dqn``,
 ``eval_episodes``, ``eval_seed``, ``design.<field>`` (a :class:`~fuzzy_q_ros.navigation.state.StateDesign` field),
 ``hyper.<field>`` (an :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig` field, over
 :func:`~fuzzy_q_ros.navigation.defaults.learner_config`; of a peer, one of
-:data:`~fuzzy_q_ros.navigation.peer_settings.TUNABLE` over its RL Baselines3 Zoo entry).
+:data:`~fuzzy_q_ros.experiments.peer_settings.TUNABLE` over its RL Baselines3 Zoo entry).
 Distributions: ``uniform: [low, high]``, ``log_uniform: [low, high]``, ``integer: [low, high]`` (both included),
 ``choice: [values]``.
 """
@@ -45,6 +45,7 @@ import numpy as np
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.threads import one_blas_thread
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.experiments.peer_settings import checked_overrides
 from fuzzy_q_ros.navigation.defaults import (
     DEFAULT_RANKS,
     DEFAULT_STEPS,
@@ -59,7 +60,6 @@ from fuzzy_q_ros.navigation.defaults import (
 )
 from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, RECIPES, scratch_learner
 from fuzzy_q_ros.navigation.evaluation import evaluate
-from fuzzy_q_ros.navigation.peer_settings import checked_overrides
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import TrainConfig, train
 from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
@@ -68,8 +68,9 @@ from sim_node.world_config import WorldConfig
 LEARNERS = TRIAL_LEARNERS + PEERS
 CURVE_POINTS = 50
 """Learning-curve points a result keeps (evenly spaced over the run)."""
-CURVE_EVERY = 5
-"""Episodes between the training curve's points (short trials too have a curve)."""
+TRIAL_CURVE_EVERY = 5
+"""Episodes between a fuzzy learner's training-curve points in a trial (finer than the in-process default
+:data:`~fuzzy_q_ros.navigation.defaults.CURVE_EVERY`, so that short trials too have a curve)."""
 SPEC_KEYS = {"base", "grid", "samples", "seeds"}
 DISTRIBUTIONS = ("uniform", "log_uniform", "integer", "choice")
 
@@ -100,7 +101,7 @@ class Trial:
     takes none, nor ``ranks``)."""
     hyper: Mapping[str, Any] = field(default_factory=dict)
     """:class:`FQLConfig` fields over :func:`learner_config` (steps, seed); of a peer, its hyper-parameters over its
-    zoo entry (:func:`~fuzzy_q_ros.navigation.peer_settings.checked_overrides`)."""
+    zoo entry (:func:`~fuzzy_q_ros.experiments.peer_settings.checked_overrides`)."""
 
     def __post_init__(self) -> None:
         if self.learner not in LEARNERS:
@@ -195,13 +196,13 @@ def run_trial(trial: Trial) -> TrialResult:
     began = time.perf_counter()
     world = WorldConfig(layout=trial.layout, obstacle_count=trial.obstacles)
     if trial.learner in PEERS:
-        from fuzzy_q_ros.navigation.peers import train_and_evaluate
+        from fuzzy_q_ros.experiments.peers import train_and_evaluate
 
         measured = train_and_evaluate(trial.learner, trial.observation, seed=trial.seed, steps=trial.steps,
                                       wall_seconds=trial.wall_seconds, world=world,
                                       eval_episodes=trial.eval_episodes, eval_seed=trial.eval_seed,
                                       hyper=trial.hyper)
-        return TrialResult(trial.trial_id, trial.parameters(), **measured)
+        return TrialResult(trial.trial_id, trial.parameters(), **{**measured, "curve": _thinned(measured["curve"])})
     design = trial.state_design()
     start = None
     if trial.learner == "scratch":
@@ -209,7 +210,7 @@ def run_trial(trial: Trial) -> TrialResult:
         start = scratch_learner(DESIGN_NAMES[0], trial.steps, trial.seed, recipe, **trial.hyper)
     cpu_began = time.process_time()
     trained = train(TrainConfig(steps=trial.steps, seed=trial.seed, world=world, design=design,
-                                fql=start.config if start else trial.fql(), curve_every=CURVE_EVERY), start)
+                                fql=start.config if start else trial.fql(), curve_every=TRIAL_CURVE_EVERY), start)
     train_cpu_seconds = time.process_time() - cpu_began
     learner = trained.learner
     if trial.learner == "reduced":
@@ -221,11 +222,16 @@ def run_trial(trial: Trial) -> TrialResult:
         stored = learner.value_function.stored_parameters
     result = evaluate(learner, trial.eval_episodes, trial.eval_seed, layout=trial.layout, obstacles=trial.obstacles,
                       world=world, design=design)
-    every = max(1, math.ceil(len(trained.curve) / CURVE_POINTS))
-    curve = [(int(point["global_step"]), float(point["success_rate"])) for point in trained.curve[::every]]
+    curve = _thinned([(int(point["global_step"]), float(point["success_rate"])) for point in trained.curve])
     return TrialResult(trial.trial_id, trial.parameters(), result.success_rate, result.collision_rate,
                        result.timeout_rate, int(stored), trained.steps, trained.episodes, trained.seconds,
                        train_cpu_seconds, time.perf_counter() - began, curve, socket.gethostname(), os.getpid())
+
+
+def _thinned(curve: list[tuple[int, float]]) -> list[tuple[int, float]]:
+    """Every k-th (global step, success) point of ``curve``, k the smallest that keeps at most
+    :data:`CURVE_POINTS`."""
+    return curve[:: max(1, math.ceil(len(curve) / CURVE_POINTS))]
 
 
 def expand(spec: Mapping[str, Any]) -> list[Trial]:

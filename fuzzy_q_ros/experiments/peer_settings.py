@@ -20,7 +20,7 @@ ZOO: dict[str, dict[str, Any]] = {
             "ent_coef": 0.01},
     "td3": {"batch_size": 256, "learning_starts": 1000, "noise": "ornstein-uhlenbeck", "noise_std": 0.1},
 }
-"""RL Baselines3 Zoo hyper-parameters (:mod:`fuzzy_q_ros.navigation.peers`); ``net_arch``, ``n_envs`` and the
+"""RL Baselines3 Zoo hyper-parameters (:mod:`fuzzy_q_ros.experiments.peers`); ``net_arch``, ``n_envs`` and the
 noise are applied as the zoo applies them."""
 NOISES = ("ornstein-uhlenbeck", "normal")
 """TD3's exploration noise processes (the zoo's ``noise_type``), of standard deviation ``noise_std``."""
