@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction
 
 from fuzzy_q_ros.core.checkpoint import load_learner, save_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.navigation.designs import design_named
+from fuzzy_q_ros.reduced.learning import ReducedValueFunction
 from fuzzy_q_ros.reduction.hosvd import hosvd
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
 

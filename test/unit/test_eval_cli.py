@@ -9,13 +9,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction
 
 from fuzzy_q_ros.core.checkpoint import save_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.navigation.designs import design_named, full_consequents
 from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.reduced.learning import ReducedValueFunction
 
 pytestmark = pytest.mark.slow
 FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
