@@ -33,7 +33,7 @@ _EXPORTS = {
     "fuzzy_q_ros.reduction.fast_adaption": ("ModeAdapter", "fast_adapt"),
     "fuzzy_q_ros.reduction.refinement": ("refine_reduced",),
     "fuzzy_q_ros.reduction.cost": ("reduction_cost",),
-    "fuzzy_q_ros.reduced.learning": ("ReducedValueFunction", "choose_refinement"),
+    "fuzzy_q_ros.reduced_learning.learning": ("ReducedValueFunction", "choose_refinement"),
     "fuzzy_q_ros.navigation.state": ("StateDesign",),
     "fuzzy_q_ros.navigation.agent": ("NavigationAgent",),
     "fuzzy_q_ros.navigation.defaults": ("learner_config",),

@@ -54,7 +54,7 @@ META_ENTRY = "_meta"
 VALUE_FUNCTION_KINDS = {
     "full": ("fuzzy_q_ros.core.rule_base", "RuleBase"),
     "reduced": ("fuzzy_q_ros.reduction.reduced_rule_base", "ReducedRuleBase"),
-    "reduced_learning": ("fuzzy_q_ros.reduced.learning", "ReducedValueFunction"),
+    "reduced_learning": ("fuzzy_q_ros.reduced_learning.learning", "ReducedValueFunction"),
 }
 """Checkpoint kind -> (module, class) whose ``from_checkpoint(arrays, meta, path)`` rebuilds the value function."""
 

@@ -33,7 +33,7 @@ action 6 (about 20x fewer stored parameters; docs/decisions)."""
 GROWTH_THRESHOLD = 0.25
 """‖R_n‖_F (Q̃ units) that grows a mode's rank in rank-adaptive reduced learning."""
 RESIDUAL_SKETCH = 32
-"""Columns p of the residual sketches of rank-adaptive learning (:mod:`fuzzy_q_ros.reduced.sketch`): O(Σ I_n p)
+"""Columns p of the residual sketches of rank-adaptive learning (:mod:`fuzzy_q_ros.reduced_learning.sketch`): O(Σ I_n p)
 per update, where the exact accumulators cost several core-sized products; their norm estimates are within about
 15 % at this width (test/unit/test_residual_sketch.py)."""
 ADAPTIVE_MAX_PARAMETERS = 500_000
@@ -101,7 +101,7 @@ TRIAL_LEARNERS = ("full", "reduced", "scratch")
 the reduced form learned from Q̃ = 0 by the default design's recipe (§3.2,
 :func:`~fuzzy_q_ros.navigation.designs.scratch_learner`: the full tensor never held)."""
 PEERS = ("dqn", "ppo", "td3")
-"""Stable-Baselines3 peers on the same task (:mod:`fuzzy_q_ros.experiments.peers`; the ``bench`` extra)."""
+"""Stable-Baselines3 peers on the same task (:mod:`fuzzy_q_ros.navigation.peers`; the ``bench`` extra)."""
 OBSERVATIONS = ("features", "raw")
 """What a peer observes: the fuzzy learner's state, or the env's rays and goal."""
 POLICIES = ("learned", "straight")

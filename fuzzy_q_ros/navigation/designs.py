@@ -1,5 +1,5 @@
 """Named state designs (``--design NAME``): the default of the paper's task, and a dense one whose full rule base
-would not fit in memory (paper §4), learned only in the reduced form (:mod:`fuzzy_q_ros.reduced.learning`).
+would not fit in memory (paper §4), learned only in the reduced form (:mod:`fuzzy_q_ros.reduced_learning.learning`).
 
 * ``default``: :class:`~fuzzy_q_ros.navigation.state.StateDesign` as it is, 3^8·4·5 state rules × 16 headings,
   2.1 M consequents (16.8 MB as float64).
@@ -22,7 +22,7 @@ from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError, check_choice
 from fuzzy_q_ros.navigation.defaults import DEFAULT_RANKS, learner_config
 from fuzzy_q_ros.navigation.state import StateDesign
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 
 DESIGNS: dict[str, StateDesign] = {
     "default": StateDesign(),
@@ -55,7 +55,7 @@ def full_consequents(design: StateDesign) -> int:
 @dataclass(frozen=True)
 class ScratchRecipe:
     """How a design is learned in the reduced form from the first step (Q̃ = 0, polynomial bases,
-    :meth:`~fuzzy_q_ros.reduced.learning.ReducedValueFunction.from_scratch`); the values are measured choices
+    :meth:`~fuzzy_q_ros.reduced_learning.learning.ReducedValueFunction.from_scratch`); the values are measured choices
     (docs/decisions/0020-dense-design.md)."""
 
     ranks: tuple[int, ...]
@@ -70,7 +70,7 @@ class ScratchRecipe:
     """α of eq. 7 at the first step."""
     step_size_schedule: str
     """``constant``, ``steps`` or ``visits`` (in the reduced form the rank-one visit model,
-    :mod:`fuzzy_q_ros.reduced.visits`; :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig`)."""
+    :mod:`fuzzy_q_ros.reduced_learning.visits`; :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig`)."""
     step_size_exponent: float
     """Decay exponent of the ``steps`` and ``visits`` schedules."""
     step_size_horizon: int
@@ -79,7 +79,8 @@ class ScratchRecipe:
     """The training budget of the learning bench for this design."""
     coarse: str | None = None
     """A coarser named design whose function class the bases start from
-    (:func:`~fuzzy_q_ros.reduced.learning.embedded_basis`), or None for polynomials on this design's centres."""
+    (:func:`~fuzzy_q_ros.reduced_learning.learning.embedded_basis`), or None for polynomials on this design's
+    centres."""
 
     def step_size_parameters(self) -> dict[str, object]:
         """The step-size fields of :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig` this recipe sets."""

@@ -8,17 +8,17 @@ publishes what it reports. The forms (:data:`~fuzzy_q_ros.navigation.defaults.RU
 * ``full``: eq. 7 on the full rule base; every ``reduce_every_episodes`` episodes Method 1 (HOSVD to
   ``reduction_ranks``) is computed for the report (singular values of every mode, the Remark 2 bound).
 * ``reduced``: the HOSVD of the full rule base (or a reduced checkpoint) is the value function; in train mode it
-  learns in the reduced form (:class:`~fuzzy_q_ros.reduced.learning.ReducedValueFunction` with fixed ranks).
+  learns in the reduced form (:class:`~fuzzy_q_ros.reduced_learning.learning.ReducedValueFunction` with fixed ranks).
 * ``reduced_adaptive`` (§3.2): the full rule base learns for ``reduce_after_steps`` steps, then at the next
   episode end it is reduced to ``reduction_ranks``; with ``reduce_after_steps`` 0 and no ``checkpoint_in`` learning
   starts in the reduced form from the first step (:meth:`ReducedValueFunction.from_scratch
-  <fuzzy_q_ros.reduced.learning.ReducedValueFunction.from_scratch>` at ``reduction_ranks``: Q̃ = 0, polynomial
+  <fuzzy_q_ros.reduced_learning.learning.ReducedValueFunction.from_scratch>` at ``reduction_ranks``: Q̃ = 0, polynomial
   bases), and the full tensor is never allocated. Learning continues on a rank-adaptive reduced value function that
   grows a mode's rank when its accumulated
   unrepresented update exceeds ``growth_threshold``, up to ``max_ranks`` ((0,): the mode sizes) and within
   ``max_parameters`` stored parameters (0: no budget). Every ``refine_every_episodes`` episodes (0: never) the
   refine step inserts a new antecedent set into the state dimension with the largest residual ‖R_n‖_F
-  (:func:`~fuzzy_q_ros.reduced.learning.choose_refinement`, Method 2): the represented Q̃ is unchanged, the rule
+  (:func:`~fuzzy_q_ros.reduced_learning.learning.choose_refinement`, Method 2): the represented Q̃ is unchanged, the rule
   density rises. A refined rule base no longer matches the state design, so it cannot be resumed.
 
 A design whose full rule base would hold more than :data:`MAX_FULL_CONSEQUENTS` consequents (the ``dense`` design of
@@ -67,8 +67,8 @@ from fuzzy_q_ros.navigation.designs import DESIGNS, RECIPES, coarse_partitions, 
 from fuzzy_q_ros.navigation.evaluation import require_robot
 from fuzzy_q_ros.navigation.metrics import EpisodeStats
 from fuzzy_q_ros.navigation.state import StateDesign
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction, choose_refinement
-from fuzzy_q_ros.reduced.visits import MarginalVisits
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction, choose_refinement
+from fuzzy_q_ros.reduced_learning.visits import MarginalVisits
 from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
 

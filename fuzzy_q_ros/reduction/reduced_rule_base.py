@@ -51,7 +51,7 @@ class ReducedRuleBase:
     With partitions it implements the learner's ``ValueFunction`` protocol for acting and for learning in the
     reduced form with a constant step size: ``td_update`` adds α·δ·m_1^r ∘ … ∘ m_{N-1}^r ∘ U_N[u] to the core, the
     orthogonal projection of eq. 7's update onto the bases (for orthonormal bases). Rank-adaptive learning is
-    :class:`fuzzy_q_ros.reduced.learning.ReducedValueFunction`.
+    :class:`fuzzy_q_ros.reduced_learning.learning.ReducedValueFunction`.
     """
 
     core: np.ndarray

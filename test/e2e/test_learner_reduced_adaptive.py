@@ -8,7 +8,7 @@ import pytest
 
 from fuzzy_q_ros.core.checkpoint import load_learner
 from fuzzy_q_ros.navigation.state import StateDesign
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 
 
 @pytest.mark.slow

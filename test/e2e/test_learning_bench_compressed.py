@@ -12,7 +12,7 @@ import pytest
 from fuzzy_q_ros.benchmarks import _compressed
 from fuzzy_q_ros.cli.main import main
 from fuzzy_q_ros.core.checkpoint import load_learner, read_task
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 
 
 @pytest.mark.timeout(300)

@@ -17,7 +17,7 @@ pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` e
 
 from fuzzy_q_ros.core.checkpoint import load_learner, read_task
 from fuzzy_q_ros.navigation.designs import RECIPES
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 EPISODES = 5

@@ -17,7 +17,7 @@ from fuzzy_q_ros.core.checkpoint import load_learner, save_learner  # noqa: E402
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner  # noqa: E402
 from fuzzy_q_ros.navigation.agent import NavigationAgent  # noqa: E402
 from fuzzy_q_ros.navigation.state import StateDesign  # noqa: E402
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction  # noqa: E402
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction  # noqa: E402
 from fuzzy_q_ros.reduction.hosvd import hosvd  # noqa: E402
 from msg_tools import conversions as cv  # noqa: E402
 

@@ -22,7 +22,7 @@ from fuzzy_q_ros.navigation.designs import design_named, full_consequents
 from fuzzy_q_ros.navigation.lifecycle import LearnerSettings, RuleBaseLifecycle, learner_node_parameters
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import run_episode
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 from fuzzy_q_ros.reduction.hosvd import truncation_bound
 from sim_node.world import World, WorldConfig
 

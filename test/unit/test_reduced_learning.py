@@ -11,7 +11,7 @@ from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner, StepSize
 from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction, choose_refinement
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction, choose_refinement
 from fuzzy_q_ros.reduction.hosvd import hosvd
 from fuzzy_q_ros.reduction.tensor import multi_mode_product
 
@@ -144,7 +144,7 @@ def test_bad_use_raises():
 
 
 def test_batched_residuals_and_growth_match_update_by_update_tracking(monkeypatch):
-    from fuzzy_q_ros.reduced import residuals as reduced_learning
+    from fuzzy_q_ros.reduced_learning import residuals as reduced_learning
 
     def run(batch):
         monkeypatch.setattr(reduced_learning, "RESIDUAL_BATCH", batch)

@@ -1,6 +1,6 @@
-"""The rank-one visit model of the ``visits`` schedule in the reduced form (fuzzy_q_ros.reduced.visits), against the
-full rule base's per-rule count tensor as the oracle: its marginals are the model's counts, its estimate is the
-rank-one tensor of those marginals at the fired state, and the reduced update takes the schedule's α there."""
+"""The rank-one visit model of the ``visits`` schedule in the reduced form (fuzzy_q_ros.reduced_learning.visits),
+against the full rule base's per-rule count tensor as the oracle: its marginals are the model's counts, its estimate is
+the rank-one tensor of those marginals at the fired state, and the reduced update takes the schedule's α there."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from fuzzy_q_ros.core.checkpoint import load_learner, save_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner, StepSize
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.navigation.state import StateDesign
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 
 DESIGN = StateDesign(sectors=2, clearance_centres=(0.0, 0.4, 1.5), distance_centres=(0.0, 1.0, 3.0), memory=False,
                      actions=4)

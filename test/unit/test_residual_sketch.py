@@ -1,4 +1,4 @@
-"""Sketched residuals (fuzzy_q_ros.reduced.sketch) against the exact accumulators as the oracle: Y_n = R_n Ω_n
+"""Sketched residuals (fuzzy_q_ros.reduced_learning.sketch) against the exact accumulators as the oracle: Y_n = R_n Ω_n
 exactly, the norm estimates close for a wide sketch, growth that leaves Q̃ unchanged and keeps the bases
 orthonormal, checkpoints that resume the same run."""
 
@@ -17,7 +17,7 @@ from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.state import StateDesign
-from fuzzy_q_ros.reduced.learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 from fuzzy_q_ros.reduction.tensor import multi_mode_product
 
 DESIGN = StateDesign(sectors=3, clearance_centres=(0.0, 0.2, 0.4, 0.8, 1.5), distance_centres=(0.0, 1.0, 2.0, 3.0),

@@ -11,7 +11,7 @@ PROBE = """
 from fuzzy_q_ros.core.threads import one_blas_thread
 one_blas_thread()
 import json
-import fuzzy_q_ros.reduced.learning
+import fuzzy_q_ros.reduced_learning.learning
 from threadpoolctl import threadpool_info
 print(json.dumps([[info["filepath"], info["num_threads"]] for info in threadpool_info()
                   if info["user_api"] == "blas"]))

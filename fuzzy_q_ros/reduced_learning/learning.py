@@ -10,13 +10,13 @@ Its orthogonal projection onto the span of the bases is, in core coordinates,
 i.e. the update of eq. 7 through the reduced membership vectors ``m_nʳ = U_nᵀ m_n`` of eq. 8. It costs ∏ r_n · r_a
 per step. When every basis spans its whole space (r_n = I_n) the projection is the identity and reduced learning is
 full learning, exactly. What the bases cannot represent is accumulated per mode and grows the ranks
-(:mod:`fuzzy_q_ros.reduced.residuals`).
+(:mod:`fuzzy_q_ros.reduced_learning.residuals`).
 
 Bases that are not orthonormal (after Method 2 or the SN/NN transforms) are made orthonormal by a QR absorbed into
 the core on construction (same function). Step sizes: every schedule. ``constant`` and ``steps`` need no counts;
 ``visits`` takes its counts from a rank-one model of the count tensor (its per-mode marginals,
-:mod:`fuzzy_q_ros.reduced.visits`), since a count per rule would be a full-size tensor, and gives the whole update one
-step size (so at full ranks only the other two schedules learn exactly as the full rule base does).
+:mod:`fuzzy_q_ros.reduced_learning.visits`), since a count per rule would be a full-size tensor, and gives the whole
+update one step size (so at full ranks only the other two schedules learn exactly as the full rule base does).
 """
 
 from __future__ import annotations
@@ -36,9 +36,9 @@ from fuzzy_q_ros.core.inference import RECENT_FIRINGS
 from fuzzy_q_ros.core.rule_base import RuleGrid, partitions_from_arrays, state_centre_arrays
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.reduced.residuals import RankGrowth, ResidualTracking
-from fuzzy_q_ros.reduced.sketch import ResidualSketch, SketchedGrowth
-from fuzzy_q_ros.reduced.visits import MarginalVisits
+from fuzzy_q_ros.reduced_learning.residuals import RankGrowth, ResidualTracking
+from fuzzy_q_ros.reduced_learning.sketch import ResidualSketch, SketchedGrowth
+from fuzzy_q_ros.reduced_learning.visits import MarginalVisits
 from fuzzy_q_ros.reduction.fast_adaption import orthonormalise
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
 from fuzzy_q_ros.reduction.refinement import plan_refinement, refine_consequents, refine_reduced
@@ -97,9 +97,9 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         Accumulate the unrepresented updates R_n (default). ``False`` only with fixed ranks: the updates of the
         core are the same, the R_n are not kept (cheaper per step; residual norms and profiles are unavailable).
     residual_sketch : int
-        0 (default): the exact accumulators R_n (:mod:`fuzzy_q_ros.reduced.residuals`). p > 0: their rank-p
-        random sketches (:mod:`fuzzy_q_ros.reduced.sketch`), O(Σ I_n p) per update instead of several core-sized
-        products; norms and profiles are estimates, and a growth starts its new core slice at zero.
+        0 (default): the exact accumulators R_n (:mod:`fuzzy_q_ros.reduced_learning.residuals`). p > 0: their rank-p
+        random sketches (:mod:`fuzzy_q_ros.reduced_learning.sketch`), O(Σ I_n p) per update instead of several
+        core-sized products; norms and profiles are estimates, and a growth starts its new core slice at zero.
     sketch_seed : int
         Seed of the sketches' test matrices.
     update_metrics : sequence of ndarray or None, optional
@@ -330,7 +330,7 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         return self.bases[-1] @ firing.table
 
     def visit(self, firing: ReducedFiring, action: int) -> None:
-        """Count the visit in the marginals of the rank-one visit model (:mod:`fuzzy_q_ros.reduced.visits`)."""
+        """Count the visit in the marginals of the rank-one visit model (:mod:`fuzzy_q_ros.reduced_learning.visits`)."""
         self.visit_counts.add(firing.lower, firing.upper_weights, action)
 
     def td_update(self, firing: ReducedFiring, action: int, td_error: float, step: StepSize) -> None:

@@ -6,11 +6,11 @@ memberships ``c_n`` (I_n,) of every visit, and the visit total T, i.e. the rank-
 
     N̂ = T · (c_1 / T) ∘ … ∘ (c_N / T) ∘ (c_a / T),
 
-whose value at the fired state is N̂(s, u) = T ∏_n (c_n · m_n(s) / T) · c_a[u] / T (O(N)). The update of a step
-gets the schedule's α at that estimate: one step size per update, which keeps the update rank one (the projected
-update of eq. 7 in :mod:`fuzzy_q_ros.reduced.learning`). Where the visits concentrate on a few joint situations the
-model underestimates their counts (it spreads the marginals over every combination), so steps stay larger there
-than the full learner's, never smaller; the schedule still decays everywhere as T grows. Memory: Σ I_n + U numbers.
+whose value at the fired state is N̂(s, u) = T ∏_n (c_n · m_n(s) / T) · c_a[u] / T (O(N)). The update of a step gets the
+schedule's α at that estimate: one step size per update, which keeps the update rank one (the projected update of eq. 7
+in :mod:`fuzzy_q_ros.reduced_learning.learning`). Where the visits concentrate on a few joint situations the model
+underestimates their counts (it spreads the marginals over every combination), so steps stay larger there than the full
+learner's, never smaller; the schedule still decays everywhere as T grows. Memory: Σ I_n + U numbers.
 """
 
 from __future__ import annotations

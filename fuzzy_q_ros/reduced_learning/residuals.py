@@ -31,7 +31,7 @@ import numpy as np
 from fuzzy_q_ros.reduction.tensor import mode_product
 
 if TYPE_CHECKING:
-    from fuzzy_q_ros.reduced.learning import ReducedFiring
+    from fuzzy_q_ros.reduced_learning.learning import ReducedFiring
 
 RESIDUAL_BATCH = 64
 """Most updates buffered before they are added to the residual accumulators (fewer when ∏ r is large)."""
@@ -56,7 +56,7 @@ class RankGrowth:
 
 class ResidualTracking:
     """The residual accumulators R_n and rank growth of a
-    :class:`~fuzzy_q_ros.reduced.learning.ReducedValueFunction` (module docstring).
+    :class:`~fuzzy_q_ros.reduced_learning.learning.ReducedValueFunction` (module docstring).
 
     A base of that class only: the methods work on its core, bases, ranks, growth settings and ``_residuals``, and
     are apart from it because the batching and the growth bound are a concern of their own.

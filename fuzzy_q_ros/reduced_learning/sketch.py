@@ -1,11 +1,11 @@
 """Sketched residuals: the unrepresented updates of learning in the reduced form at O(Σ I_n p) per update.
 
-The exact accumulators of :mod:`fuzzy_q_ros.reduced.residuals` hold ``R_n`` of shape (I_n, ∏_{k≠n} r_k) per mode:
-as large as the core, per mode, and their upkeep costs several core-sized products per update. Rank growth only
-needs three things of ``R_n``: its norm (when to grow), its dominant left singular vector (which direction to add)
-and its row norms (where the refine step inserts a set). A random sketch ``Y_n = R_n Ω_n`` (I_n, p) keeps all
-three, as in the streaming Tucker sketches of Sun et al. (2020): ``Ω_n = ⊙_{k≠n} Ω_k`` is the Khatri–Rao product
-of per-mode random-sign (Rademacher) test matrices ``Ω_k`` (r_k, p), so an update's share
+The exact accumulators of :mod:`fuzzy_q_ros.reduced_learning.residuals` hold ``R_n`` of shape (I_n, ∏_{k≠n} r_k) per
+mode: as large as the core, per mode, and their upkeep costs several core-sized products per update. Rank growth only
+needs three things of ``R_n``: its norm (when to grow), its dominant left singular vector (which direction to add) and
+its row norms (where the refine step inserts a set). A random sketch ``Y_n = R_n Ω_n`` (I_n, p) keeps all three, as in
+the streaming Tucker sketches of Sun et al. (2020): ``Ω_n = ⊙_{k≠n} Ω_k`` is the Khatri–Rao product of per-mode
+random-sign (Rademacher) test matrices ``Ω_k`` (r_k, p), so an update's share
 
     ΔY_n = α δ · ρ_n ∘ (∏_{k≠n} Ω_kᵀ m_kʳ)     (ρ_n = m_n − U_n m_nʳ, the product elementwise over the p columns)
 
@@ -33,13 +33,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.reduced.residuals import unit_outside
+from fuzzy_q_ros.reduced_learning.residuals import unit_outside
 
 SIGNS = np.array([-1.0, 1.0])
 """The entries of the test matrices."""
 
 if TYPE_CHECKING:
-    from fuzzy_q_ros.reduced.learning import ReducedFiring
+    from fuzzy_q_ros.reduced_learning.learning import ReducedFiring
 
 
 class ResidualSketch:
@@ -139,13 +139,13 @@ class ResidualSketch:
 
 
 class SketchedGrowth:
-    """Rank growth from the sketches, for a :class:`~fuzzy_q_ros.reduced.learning.ReducedValueFunction` built with
-    ``residual_sketch`` > 0 (a base of that class only, beside
-    :class:`~fuzzy_q_ros.reduced.residuals.ResidualTracking`)."""
+    """Rank growth from the sketches, for a :class:`~fuzzy_q_ros.reduced_learning.learning.ReducedValueFunction`
+    built with ``residual_sketch`` > 0 (a base of that class only, beside
+    :class:`~fuzzy_q_ros.reduced_learning.residuals.ResidualTracking`)."""
 
     def _sketch_update(self, firing: ReducedFiring, action: int, scale: float) -> None:
         """Add the update's unrepresented part to the sketches; grow every mode whose estimated ‖R_n‖_F exceeds
-        the threshold (:mod:`fuzzy_q_ros.reduced.sketch`)."""
+        the threshold (:mod:`fuzzy_q_ros.reduced_learning.sketch`)."""
         vectors, bases, rows = self._sketch_layout()
         n_states = len(self.partitions)
         self.reduced_memberships(firing)
