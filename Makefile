@@ -34,10 +34,15 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports --no-cache
-	$(BIN)/python -m pytest --durations=15 test/unit test/ros test/e2e
+	$(BIN)/python -m pytest --durations=15 -m "not bench" test/unit test/ros test/e2e
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q test/unit
+
+# The tests marked `bench`, which need the bench extra (SB3 and CPU torch, a large install that `make test` does not
+# make): .ci/run runs them after `make test`, so that CI runs every test there is.
+test-extras: $(BENCH_STAMP)
+	$(BIN)/python -m pytest --durations=15 -m bench test/unit test/ros test/e2e
 
 bench: $(BENCH_STAMP)
 	$(BIN)/fuzzy_q bench all --out bench/results

@@ -1,6 +1,6 @@
 """`fuzzy_q bench learning --quick` whole, with its SB3 DQN baseline, where the `bench` extra (SB3, CPU torch) is
-installed: every metric finite, both halves' runs present, the checkpoints left under the output directory, the
-plots written. In the e2e tier: with SB3 installed the two halves take about a minute and a half on two cores."""
+installed (`make test-extras`): every metric finite, both halves' runs present, the checkpoints left under the output
+directory, the plots written. In the e2e tier: the two halves take about a minute and a half on two cores."""
 
 import importlib.util
 import math
@@ -9,14 +9,15 @@ import pytest
 
 from fuzzy_q_ros.benchmarks import learning
 
+pytestmark = [pytest.mark.bench, pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None, reason=(
+    "the DQN baseline needs the bench extra (SB3 and CPU torch): `make test-extras`"))]
+
 METRICS = ("success_full", "success_reduced_fixed", "success_reduced_adaptive", "params_full",
            "params_reduced_adaptive", "success_dqn")
 FUZZY = ("full", "reduced_fixed", "reduced_adaptive")
 
 
 @pytest.mark.timeout(600)
-@pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
-                    reason="the DQN baseline needs the bench extra (SB3 and CPU torch): `make bench` installs it")
 def test_quick_benchmark_reports_every_metric_finite(tmp_path):
     result = learning.run(quick=True, out=tmp_path)
     metrics = result["metrics"]

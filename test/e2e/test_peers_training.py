@@ -14,9 +14,10 @@ from fuzzy_q_ros.experiments.trial import Trial, run_trial
 from fuzzy_q_ros.navigation.state import StateDesign
 from sim_node.world_config import WorldConfig
 
+pytestmark = [pytest.mark.bench, pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None, reason=(
+    "the peers need the bench extra (SB3 and CPU torch): `make test-extras`"))]
 
-@pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
-                    reason="the peers need the bench extra (SB3 and CPU torch): `make bench` installs it")
+
 @pytest.mark.parametrize("peer", ["dqn", "ppo", "td3"])
 def test_each_peer_trains_and_is_evaluated_on_the_held_out_worlds(peer: str) -> None:
     result = run_trial(Trial(learner=peer, steps=1000, eval_episodes=3, seed=0))
@@ -24,8 +25,6 @@ def test_each_peer_trains_and_is_evaluated_on_the_held_out_worlds(peer: str) -> 
     assert result.success_rate + result.collision_rate + result.timeout_rate == pytest.approx(1.0)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
-                    reason="the peers need the bench extra (SB3 and CPU torch): `make bench` installs it")
 def test_a_wall_clock_budget_stops_a_peer_on_the_trial_process_cpu_time() -> None:
     budget = 4.0
     result = run_trial(Trial(learner="ppo", steps=10**7, wall_seconds=budget, eval_episodes=1, seed=0))
@@ -34,8 +33,6 @@ def test_a_wall_clock_budget_stops_a_peer_on_the_trial_process_cpu_time() -> Non
     assert result.train_cpu_seconds <= result.train_seconds * 1.5, "one torch thread: CPU time tracks wall time"
 
 
-@pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
-                    reason="the peers need the bench extra (SB3 and CPU torch): `make bench` installs it")
 def test_sweep_hyper_parameters_reach_the_peer() -> None:
     """DQN's hidden layers set by the sweep give its Q-network and target network exactly that many weights; TD3
     gets the other noise process with the standard deviation set."""
