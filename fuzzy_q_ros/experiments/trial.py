@@ -58,6 +58,7 @@ from fuzzy_q_ros.navigation.defaults import (
     TRIAL_LEARNERS,
     learner_config,
 )
+from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, RECIPES, scratch_learner
 from fuzzy_q_ros.navigation.evaluation import evaluate
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import TrainConfig, train
@@ -203,11 +204,13 @@ def run_trial(trial: Trial) -> TrialResult:
                                       hyper=trial.hyper)
         return TrialResult(trial.trial_id, trial.parameters(), **{**measured, "curve": _thinned(measured["curve"])})
     design = trial.state_design()
-    form = ({"rule_base": "reduced_adaptive", "parameters": {"reduction_ranks": trial.ranks, **trial.hyper}}
-            if trial.learner == "scratch" else {"fql": trial.fql()})
+    start = None
+    if trial.learner == "scratch":
+        recipe = dataclasses.replace(RECIPES[DESIGN_NAMES[0]], ranks=trial.ranks)
+        start = scratch_learner(DESIGN_NAMES[0], trial.steps, trial.seed, recipe, **trial.hyper)
     cpu_began = time.process_time()
     trained = train(TrainConfig(steps=trial.steps, seed=trial.seed, world=world, design=design,
-                                curve_every=TRIAL_CURVE_EVERY, **form))
+                                fql=start.config if start else trial.fql(), curve_every=TRIAL_CURVE_EVERY), start)
     train_cpu_seconds = time.process_time() - cpu_began
     learner = trained.learner
     if trial.learner == "reduced":

@@ -101,7 +101,7 @@ TRIAL_LEARNERS = ("full", "reduced", "scratch")
 the reduced form learned from Q̃ = 0 by the default design's recipe (§3.2,
 :func:`~fuzzy_q_ros.navigation.designs.scratch_learner`: the full tensor never held)."""
 PEERS = ("dqn", "ppo", "td3")
-"""Stable-Baselines3 peers on the same task (:mod:`fuzzy_q_ros.navigation.peers`; the ``bench`` extra)."""
+"""Stable-Baselines3 peers on the same task (:mod:`fuzzy_q_ros.experiments.peers`; the ``bench`` extra)."""
 OBSERVATIONS = ("features", "raw")
 """What a peer observes: the fuzzy learner's state, or the env's rays and goal."""
 POLICIES = ("learned", "straight")

@@ -4,6 +4,7 @@ message."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -55,25 +56,28 @@ def diagnostic_arrays(draw: st.DrawFn) -> DiagnosticArray:
     return msg
 
 
-def same_floats(a: object, b: object) -> bool:
-    return np.array_equal(np.asarray(a, dtype=np.float32), np.asarray(b, dtype=np.float32), equal_nan=True)
+ScanCheck = Callable[[cdr.ScanFields, LaserScan], None]
 
 
-def assert_scan_fields(fields: cdr.ScanFields, msg: LaserScan) -> None:
-    assert (fields.stamp_sec, fields.stamp_nanosec, fields.frame_id) == (
-        msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id)
-    for name in ("angle_min", "angle_max", "angle_increment", "time_increment", "scan_time", "range_min",
-                 "range_max", "ranges", "intensities"):
-        assert same_floats(getattr(fields, name), getattr(msg, name)), name
+@pytest.fixture(scope="module")
+def assert_scan_fields(same_floats: Callable[[object, object], bool]) -> ScanCheck:
+    """An assertion that the fields hold the message's header and every float field as float32 holds it."""
+    def check(fields: cdr.ScanFields, msg: LaserScan) -> None:
+        assert (fields.stamp_sec, fields.stamp_nanosec, fields.frame_id) == (
+            msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id)
+        for name in ("angle_min", "angle_max", "angle_increment", "time_increment", "scan_time", "range_min",
+                     "range_max", "ranges", "intensities"):
+            assert same_floats(getattr(fields, name), getattr(msg, name)), name
+    return check
 
 
 @given(laser_scans())
-def test_laser_scan_reads_what_rclpy_writes(msg: LaserScan) -> None:
+def test_laser_scan_reads_what_rclpy_writes(assert_scan_fields: ScanCheck, msg: LaserScan) -> None:
     assert_scan_fields(cdr.read_laser_scan(serialize_message(msg)), msg)
 
 
 @given(laser_scans())
-def test_rclpy_reads_the_laser_scan_written(msg: LaserScan) -> None:
+def test_rclpy_reads_the_laser_scan_written(assert_scan_fields: ScanCheck, msg: LaserScan) -> None:
     fields = cv.scan_fields(msg)
     data = cdr.laser_scan(fields)
     assert len(data) == len(serialize_message(msg))

@@ -6,8 +6,8 @@ from __future__ import annotations
 import contextlib
 import math
 import struct
+from collections.abc import Callable
 
-import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -16,11 +16,7 @@ from fuzzy_q_ros.errors import FuzzyQError
 from msg_tools import cdr
 
 
-def same_floats(a: object, b: object) -> bool:
-    return np.array_equal(np.asarray(a, dtype=np.float32), np.asarray(b, dtype=np.float32), equal_nan=True)
-
-
-def test_big_endian_buffers_are_read() -> None:
+def test_big_endian_buffers_are_read(same_floats: Callable[[object, object], bool]) -> None:
     values = (1.5, -2.0, 0.0, 0.0, 0.0, 0.25)
     command = cdr.read_twist_stamped(cdr.HEADER_BE + struct.pack(">iII", 4, 9, 1) + b"\x00" + bytes(3)
                                      + struct.pack(">6d", *values))

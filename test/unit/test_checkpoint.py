@@ -4,34 +4,20 @@ from __future__ import annotations
 
 import json
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from fuzzy_q_ros.core.checkpoint import FORMAT_NAME, load_learner, read_checkpoint, save_learner, write_checkpoint
-from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
-from fuzzy_q_ros.core.rule_base import RuleBase
-from fuzzy_q_ros.core.ruspini import RuspiniPartition
+from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
 
-
-def trained_learner(seed: int = 0) -> FuzzyQLearner:
-    """A learner on an uneven 3-D rule base after a few hundred random transitions."""
-    rng = np.random.default_rng(seed)
-    partitions = [RuspiniPartition([0.0, 0.4, 1.0]), RuspiniPartition.uniform(-1.0, 1.0, 4), RuspiniPartition([0, 2])]
-    rule_base = RuleBase(partitions, RuspiniPartition.uniform(-np.pi, np.pi, 5))
-    config = FQLConfig(step_size_schedule="visits", exploration="boltzmann", temperature=0.2, seed=seed)
-    learner = FuzzyQLearner(rule_base, config)
-    for step in range(300):
-        state = rng.uniform([0, -1, 0], [1, 1, 2])
-        action = learner.act(state)
-        learner.learn(state, action, float(rng.normal()), rng.uniform([0, -1, 0], [1, 1, 2]),
-                      terminated=step % 30 == 29)
-    return learner
+TrainedLearner = Callable[..., FuzzyQLearner]
 
 
-def test_round_trip_is_bit_exact_and_the_rng_continues(tmp_path: Path) -> None:
+def test_round_trip_is_bit_exact_and_the_rng_continues(tmp_path: Path, trained_learner: TrainedLearner) -> None:
     learner = trained_learner()
     path = save_learner(tmp_path / "fql.npz", learner)
     loaded = load_learner(path)
@@ -48,7 +34,7 @@ def test_round_trip_is_bit_exact_and_the_rng_continues(tmp_path: Path) -> None:
     assert learner.rng.random() == loaded.rng.random()
 
 
-def test_the_q_tensor_is_readable_by_plain_numpy(tmp_path: Path) -> None:
+def test_the_q_tensor_is_readable_by_plain_numpy(tmp_path: Path, trained_learner: TrainedLearner) -> None:
     learner = trained_learner()
     path = save_learner(tmp_path / "fql.npz", learner)
     with np.load(path, allow_pickle=False) as archive:
@@ -66,7 +52,7 @@ def overwrite_entry(path: Path, arrays: dict, meta: dict) -> None:
         np.savez(out, **entries)
 
 
-def test_bad_files_are_rejected_with_the_file_named(tmp_path: Path) -> None:
+def test_bad_files_are_rejected_with_the_file_named(tmp_path: Path, trained_learner: TrainedLearner) -> None:
     good = save_learner(tmp_path / "good.npz", trained_learner())
     arrays, meta = read_checkpoint(good)
     raw = good.read_bytes()
@@ -108,7 +94,7 @@ def test_bad_files_are_rejected_with_the_file_named(tmp_path: Path) -> None:
         assert name in str(error.value)
 
 
-def test_a_failed_write_leaves_the_existing_checkpoint_intact(tmp_path: Path) -> None:
+def test_a_failed_write_leaves_the_existing_checkpoint_intact(tmp_path: Path, trained_learner: TrainedLearner) -> None:
     path = save_learner(tmp_path / "fql.npz", trained_learner(0))
     before = path.read_bytes()
     with pytest.raises(FuzzyQError, match="JSON"):

@@ -7,9 +7,9 @@ from __future__ import annotations
 import io
 import json
 import subprocess
-import sys
 import tracemalloc
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -19,22 +19,10 @@ from hypothesis import strategies as st
 
 from fuzzy_q_ros.core import checkpoint
 from fuzzy_q_ros.core.checkpoint import load_learner, read_checkpoint, read_metadata, read_progress, save_learner
-from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
-from fuzzy_q_ros.core.rule_base import RuleBase
-from fuzzy_q_ros.core.ruspini import RuspiniPartition
+from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
 
-
-def trained_learner() -> FuzzyQLearner:
-    """A learner on a 3 x 4 x 2 rule base with 5 actions after 300 random transitions (10 episodes)."""
-    rng = np.random.default_rng(0)
-    partitions = [RuspiniPartition([0.0, 0.4, 1.0]), RuspiniPartition.uniform(-1.0, 1.0, 4), RuspiniPartition([0, 2])]
-    learner = FuzzyQLearner(RuleBase(partitions, RuspiniPartition.uniform(-np.pi, np.pi, 5)), FQLConfig(seed=0))
-    for step in range(300):
-        state = rng.uniform([0, -1, 0], [1, 1, 2])
-        learner.learn(state, learner.act(state), float(rng.normal()), rng.uniform([0, -1, 0], [1, 1, 2]),
-                      terminated=step % 30 == 29)
-    return learner
+FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
 
 
 def entries_of(path: Path) -> dict[str, bytes]:
@@ -60,7 +48,7 @@ def meta_entry(text: str) -> bytes:
 
 
 @pytest.fixture
-def good(tmp_path: Path) -> Path:
+def good(tmp_path: Path, trained_learner: Callable[..., FuzzyQLearner]) -> Path:
     return save_learner(tmp_path / "good.npz", trained_learner())
 
 
@@ -139,7 +127,7 @@ def test_metadata_is_read_without_the_arrays(good: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def pristine(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def pristine(tmp_path_factory: pytest.TempPathFactory, trained_learner: Callable[..., FuzzyQLearner]) -> Path:
     return save_learner(tmp_path_factory.mktemp("pristine") / "good.npz", trained_learner())
 
 
@@ -156,8 +144,7 @@ def test_any_damage_to_a_checkpoint_is_a_clean_error(pristine: Path, data: bytes
         assert str(damaged) in str(error)
 
 
-def test_compress_out_a_directory_exits_2_without_traceback(good: Path, tmp_path: Path) -> None:
-    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "compress", "--checkpoint", str(good),
-                           "--ranks", "2,2,1,3", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+def test_compress_out_a_directory_exits_2_without_traceback(good: Path, tmp_path: Path, fuzzy_q: FuzzyQ) -> None:
+    done = fuzzy_q("compress", "--checkpoint", good, "--ranks", "2,2,1,3", "--out", tmp_path)
     assert done.returncode == 2, done.stderr
     assert "is a directory" in done.stderr and "Traceback" not in done.stderr

@@ -7,10 +7,12 @@ import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from importlib.metadata import entry_points, version
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
 
 
 def test_package_xml_names_the_package() -> None:
@@ -23,10 +25,10 @@ def test_package_xml_names_the_package() -> None:
     }
 
 
-def test_version_has_one_source() -> None:
+def test_version_has_one_source(fuzzy_q: FuzzyQ) -> None:
     xml_version = ET.parse(ROOT / "package.xml").getroot().findtext("version")
     assert version("fuzzy_q_ros") == xml_version
-    out = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "--version"], capture_output=True, text=True)
+    out = fuzzy_q("--version")
     assert out.returncode == 0
     assert out.stdout.strip() == f"fuzzy_q {xml_version}"
 
@@ -52,13 +54,12 @@ COMMANDS = {"bag", "bench", "compress", "eval", "sweep", "topic", "train"}
 """The sub-commands the README documents."""
 
 
-def test_cli_help_lists_every_command_and_each_has_its_own_help() -> None:
-    out = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "--help"], capture_output=True, text=True)
+def test_cli_help_lists_every_command_and_each_has_its_own_help(fuzzy_q: FuzzyQ) -> None:
+    out = fuzzy_q("--help")
     assert out.returncode == 0, out.stderr
     listed = set(re.findall(r"^    (\w+)  ", out.stdout, re.MULTILINE))
     assert listed == COMMANDS
     for command in sorted(COMMANDS):
-        help_text = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", command, "--help"], capture_output=True,
-                                   text=True)
+        help_text = fuzzy_q(command, "--help")
         assert help_text.returncode == 0, help_text.stderr
         assert help_text.stdout.startswith(f"usage: fuzzy_q {command} "), help_text.stdout

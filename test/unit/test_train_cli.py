@@ -4,7 +4,7 @@ refusals before any node starts (exit 2, a message, no traceback)."""
 from __future__ import annotations
 
 import subprocess
-import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -41,11 +41,6 @@ def test_a_named_design_sets_the_learner_nodes_design_parameters() -> None:
     assert learner("--rule-base", "reduced")["step_size_schedule"] == RECIPES["default"].step_size_schedule
 
 
-def fuzzy_q_train(*args: str | Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", *map(str, args)], capture_output=True,
-                          text=True, timeout=120)
-
-
 @pytest.mark.parametrize(("args", "message"), [
     (("--design", "dense"), "would hold 1.16e10 consequents (93 GB as float64)"),
     (("--design", "dense", "--rule-base", "reduced"), "would hold 1.16e10 consequents"),
@@ -53,8 +48,8 @@ def fuzzy_q_train(*args: str | Path) -> subprocess.CompletedProcess:
     (("--rule-base", "reduced_adaptive", "--growth-threshold", "0"), "--growth-threshold must be > 0"),
     (("--rule-base", "reduced_adaptive", "--max-parameters", "0"), "must be >= 1"),
 ])
-def test_a_form_the_design_cannot_learn_in_is_refused_before_any_node_starts(tmp_path: Path, args: tuple,
-                                                                             message: str) -> None:
-    result = fuzzy_q_train("--out", tmp_path / "run", *args)
+def test_a_form_the_design_cannot_learn_in_is_refused_before_any_node_starts(
+        tmp_path: Path, args: tuple, message: str, fuzzy_q: Callable[..., subprocess.CompletedProcess[str]]) -> None:
+    result = fuzzy_q("train", "--out", tmp_path / "run", *args)
     assert result.returncode == 2 and message in result.stderr, result.stderr
     assert "Traceback" not in result.stderr and not (tmp_path / "run").exists()
