@@ -3,10 +3,11 @@ learner_node:
   ros__parameters:
     mode: "train"                        # train (eq. 7, epsilon-greedy) | eval (greedy, no learning)
     rule_base: "full"                    # full | reduced (HOSVD of the full one with reduction_ranks, or a reduced checkpoint) | reduced_adaptive
+    # Not set here: reduction_ranks, growth_threshold, step_size, step_size_schedule, step_size_exponent and
+    # step_size_horizon take the recipe of rule_base on the design (docs/nodes.md, "Recipes"); add one to override it.
     reduce_after_steps: 0                # reduced_adaptive: full learning for this many steps, then HOSVD to reduction_ranks
-    growth_threshold: 0.25               # reduced_adaptive: grow a mode's rank when its unrepresented update norm exceeds this
     max_ranks: [0]                       # reduced_adaptive: per-mode rank caps ([0] = the mode sizes)
-    max_parameters: 0                    # reduced_adaptive: stored-size budget for rank growth (0 = none)
+    max_parameters: 500000               # reduced_adaptive with growth_threshold > 0: stored-size budget for rank growth (0 = none)
     residual_sketch: 32                  # reduced_adaptive: width of the residual sketches that decide growth (0 = exact accumulators)
     refine_every_episodes: 0             # reduced_adaptive: refine step (new set where the residual is largest) every N episodes (0 = never)
     checkpoint_in: ""                    # resume from this checkpoint ("" = fresh rule base); required in eval mode
@@ -14,7 +15,6 @@ learner_node:
     checkpoint_every_episodes: 1000      # 0 = only at shutdown
     checkpoint_every_seconds: 30.0       # also at the first episode end this many seconds after the last checkpoint; 0 = off
     reduce_every_episodes: 1000          # HOSVD + /fuzzy_q/singular_values + /fuzzy_q/reduction every N episodes (0 = never)
-    reduction_ranks: [3, 3, 3, 2, 2, 2, 3, 3, 3, 3, 6]  # per mode: 8 sectors (rear 3 at rank 2), goal distance, memory, action; 20x fewer parameters
     num_rays: 16                         # expected /scan beams; other lengths are rejected
     pairing_window: 8                    # incomplete steps kept while waiting for their other messages
     latency_window: 1000                 # steps of the decision-latency percentiles on /diagnostics
@@ -37,10 +37,6 @@ learner_node:
     control_period: 0.1                  # s, diff_drive: a command turns onto its heading over this period
     # fuzzy Q-learning (FQLConfig)
     discount: 0.95
-    step_size: 0.5
-    step_size_schedule: "visits"         # constant | visits (alpha / (1 + n)^exponent per rule-action) | steps (alpha / (1 + t / horizon)^exponent); reduced forms count visits in a rank-one model
-    step_size_exponent: 0.6
-    step_size_horizon: 50000
     exploration: "epsilon"               # epsilon | boltzmann
     epsilon_start: 0.3
     epsilon_end: 0.02

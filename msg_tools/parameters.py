@@ -12,12 +12,13 @@ settings classes check the finer rules (e.g. ``obstacle_size_max >= obstacle_siz
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from typing import Any, NamedTuple
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from fuzzy_q_ros.errors import FuzzyQError
 
@@ -232,12 +233,15 @@ def descriptor(node_name: str, name: str, default: Any) -> ParameterDescriptor:
     return described
 
 
-def declare(node: Node, name: str, default: Any) -> Any:
+def declare(node: Node, name: str, default: Any, unset: bool = False) -> Any:
     """Declare ``name`` with its typed default and descriptor and return its value; a value of the wrong type or
-    outside its range raises :class:`FuzzyQError` naming the parameter."""
+    outside its range raises :class:`FuzzyQError` naming the parameter. With ``unset`` the parameter is declared
+    with ``default``'s type but no value (rclpy's statically typed, uninitialised parameter): the value is None
+    unless an override sets it, and the node derives it."""
     described = descriptor(node.get_name(), name, default)
+    typed = Parameter.Type.from_parameter_value(default) if unset else default
     try:
-        return node.declare_parameter(name, default, described).value
+        return node.declare_parameter(name, typed, described).value
     except InvalidParameterValueException:
         limits = RANGES[node.get_name()][name]
         value = node._parameter_overrides[name].value
@@ -251,10 +255,11 @@ def _number(value: float) -> str:
     return str(value) if isinstance(value, int) else f"{value:g}"
 
 
-def declare_all(node: Node, defaults: Mapping[str, Any]) -> dict[str, Any]:
-    """Declare every parameter of ``defaults`` (name -> typed default), then refuse any override of a parameter
-    that is not among them (rclpy would ignore it silently); returns name -> value."""
-    values = {name: declare(node, name, default) for name, default in defaults.items()}
+def declare_all(node: Node, defaults: Mapping[str, Any], unset: Collection[str] = ()) -> dict[str, Any]:
+    """Declare every parameter of ``defaults`` (name -> typed default; those named in ``unset`` with its type and
+    no value, :func:`declare`), then refuse any override of a parameter that is not among them (rclpy would ignore
+    it silently); returns name -> value (None for an ``unset`` one no override sets)."""
+    values = {name: declare(node, name, default, name in unset) for name, default in defaults.items()}
     unknown = sorted(set(node._parameter_overrides) - set(node._parameters))
     if unknown:
         raise FuzzyQError(f"unknown parameter(s) {', '.join(unknown)} (see config/{node.get_name()}.yaml)")

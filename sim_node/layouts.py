@@ -22,11 +22,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.task import LAYOUTS
 
 if TYPE_CHECKING:
     from sim_node.world_config import WorldConfig
 
-LAYOUT_NAMES = ("random", "empty", "corridor", "cluttered")
 OBSTACLE_KINDS = ("cylinder", "box")
 MAX_TRIES = 2000
 CANDIDATE_BATCH = 32
@@ -136,7 +136,7 @@ def named_obstacles(name: str, arena_size: float) -> tuple[Obstacle, ...]:
         half_length, half_thickness, half_width = arena_size * 5.0 / 16.0, 0.1, 0.8
         offset = half_width + half_thickness
         return tuple(Obstacle("box", 0.0, side * offset, (half_length, half_thickness)) for side in (-1.0, 1.0))
-    raise FuzzyQError(f"layout must be one of {LAYOUT_NAMES}, got {name!r}")
+    raise FuzzyQError(f"layout must be one of {LAYOUTS}, got {name!r}")
 
 
 def _start_goal(config: WorldConfig, rng: np.random.Generator, layout: Layout) -> tuple[tuple, tuple]:

@@ -12,22 +12,25 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError, check_choice, check_number
-from sim_node.layouts import LAYOUT_NAMES
+from fuzzy_q_ros.task import (
+    CONTROL_PERIOD,
+    GOAL_RADIUS,
+    LAYOUTS,
+    MAX_SPEED,
+    MAX_YAW_RATE,
+    NUM_RAYS,
+    OBSTACLE_COUNT,
+    REWARD_LIMIT,
+    ROBOT_RADIUS,
+    ROBOTS,
+)
 
 TWO_PI = 2.0 * math.pi
-
-ROBOTS = ("omni", "diff_drive")
-"""The robots of the world: the paper's omnidirectional robot (its velocity is any planar vector) or a
-differential-drive robot (unicycle: it moves only along its heading, at speed ``v``, turning at yaw rate ``ω``)."""
 
 COMMAND_LIMIT = 1000.0
 """Largest magnitude of a commanded velocity component the world takes (m/s for ``vx``, ``vy``; rad/s for ``wz``).
 Within it a command is clamped to ``max_speed`` and ``max_yaw_rate``; beyond it (an absurd value such as 1e308,
 whose speed overflows) it is refused. Far above any speed the robot can be configured to reach."""
-
-REWARD_LIMIT = 10.0
-"""Largest reward magnitude a world may give (``/fuzzy_q/step`` carries rewards in ``[-REWARD_LIMIT,
-REWARD_LIMIT]``; the learner refuses others). A configuration whose rewards can exceed it is refused."""
 
 _POSITIVE_FIELDS = ("arena_size", "robot_radius", "control_period", "max_speed", "goal_radius", "ray_range",
                     "obstacle_size_min", "sweep_spacing", "step_limit", "num_rays")
@@ -83,8 +86,8 @@ class WorldConfig:
     """
 
     arena_size: float = 8.0
-    layout: str = "random"
-    obstacle_count: int = 6
+    layout: str = LAYOUTS[0]
+    obstacle_count: int = OBSTACLE_COUNT
     obstacle_size_min: float = 0.3
     obstacle_size_max: float = 0.7
     box_fraction: float = 0.5
@@ -92,14 +95,14 @@ class WorldConfig:
     clearance: float = 0.3
     min_start_goal_distance: float = 3.0
     random_start_yaw: bool = True
-    robot: str = "omni"
-    robot_radius: float = 0.2
-    control_period: float = 0.1
-    max_speed: float = 2.5
-    max_yaw_rate: float = math.pi
-    goal_radius: float = 0.3
+    robot: str = ROBOTS[0]
+    robot_radius: float = ROBOT_RADIUS
+    control_period: float = CONTROL_PERIOD
+    max_speed: float = MAX_SPEED
+    max_yaw_rate: float = MAX_YAW_RATE
+    goal_radius: float = GOAL_RADIUS
     step_limit: int = 200
-    num_rays: int = 16
+    num_rays: int = NUM_RAYS
     ray_range: float = 4.0
     ray_range_min: float = 0.0
     ray_noise_std: float = 0.0
@@ -117,7 +120,7 @@ class WorldConfig:
                 if not isinstance(value, bool):
                     raise FuzzyQError(f"{field.name} must be a bool, got {value!r}")
             elif field.name == "layout":
-                check_choice(field.name, value, LAYOUT_NAMES)
+                check_choice(field.name, value, LAYOUTS)
             elif field.name == "robot":
                 check_choice(field.name, value, ROBOTS)
             else:

@@ -6,8 +6,8 @@ RSS is the whole training process's):
 
 * ``full``: the default design's full rule base with the default hyper-parameters
   (:func:`~fuzzy_q_ros.navigation.defaults.learner_config`, per-rule visit step sizes) for the default budget;
-* ``reduced_scratch``: the default design learned in the reduced form from Q̃ = 0
-  (:func:`~fuzzy_q_ros.navigation.designs.scratch_learner`, recipe ``default``), same budget and exploration;
+* ``reduced_scratch``: the default design learned in the reduced form from Q̃ = 0 (``reduced_adaptive`` with the
+  design's recipe, :func:`~fuzzy_q_ros.navigation.lifecycle.form_recipe`), same budget and exploration;
 * ``dense``: the dense design (1.16·10^10 full-equivalent consequents), learned the same way by its recipe.
 
 Every trained learner is evaluated greedily on :data:`EPISODES` worlds of each evaluation layout (``random6``: the
@@ -69,20 +69,14 @@ def _train_and_evaluate(job: Job) -> dict[str, Any]:
     """One run in its own process: train, save, evaluate on every layout; the process's peak RSS."""
     from fuzzy_q_ros.core.checkpoint import save_learner
     from fuzzy_q_ros.core.threads import one_blas_thread
-    from fuzzy_q_ros.navigation.defaults import learner_config
-    from fuzzy_q_ros.navigation.designs import design_named, scratch_learner
+    from fuzzy_q_ros.navigation.designs import design_named
     from fuzzy_q_ros.navigation.evaluation import evaluate
     from fuzzy_q_ros.navigation.training import TrainConfig, train
 
     one_blas_thread()
     state_design = design_named(job.design)
-    if job.learner == "full":
-        from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
-
-        learner = FuzzyQLearner(state_design.rule_base(), learner_config(job.steps, job.seed))
-    else:
-        learner = scratch_learner(job.design, job.steps, job.seed)
-    result = train(TrainConfig(steps=job.steps, seed=job.seed, design=state_design, fql=learner.config), learner)
+    rule_base = "full" if job.learner == "full" else "reduced_adaptive"
+    result = train(TrainConfig(steps=job.steps, seed=job.seed, design=state_design, rule_base=rule_base))
     job.path.parent.mkdir(parents=True, exist_ok=True)
     save_learner(job.path, result.learner, task={"design": job.design})
     value_function = result.learner.value_function

@@ -24,6 +24,8 @@ NAME = "step"
 TARGETS = {"sparse_step_us_n9_s3": "<= 50", "sparse_step_us_n9_s5": "<= 50"}
 DIMENSIONS = 9
 ACTIONS = 8
+TIMED_CONFIG = FQLConfig(step_size=0.2, step_size_schedule="constant")
+"""The step timed: eq. 7 with a constant α (no per-rule visit counts), as the committed figures were measured."""
 
 
 def rule_base(sets: int) -> RuleBase:
@@ -48,7 +50,7 @@ def per_step_us(step, n_steps: int, blocks: int) -> list[float]:
 
 def sparse_times(sets: int, n_steps: int, blocks: int, chain: bool) -> list[float]:
     """µs per ``FuzzyQLearner.learn`` on a rule base with ``sets`` sets per dimension."""
-    learner = FuzzyQLearner(rule_base(sets), FQLConfig())
+    learner = FuzzyQLearner(rule_base(sets), TIMED_CONFIG)
     rng = np.random.default_rng(0)
     states = rng.random((2 * n_steps + 1, DIMENSIONS))
     actions = rng.integers(ACTIONS, size=n_steps)
@@ -64,7 +66,7 @@ def sparse_times(sets: int, n_steps: int, blocks: int, chain: bool) -> list[floa
 def dense_times(sets: int, n_steps: int, blocks: int) -> list[float]:
     """µs per dense step: tensor-product eq. 6 at s and s', eq. 7 applied to all ∏ I_n rules of the action."""
     base = rule_base(sets)
-    q, antecedents, config = base.q, base.antecedents, FQLConfig()
+    q, antecedents, config = base.q, base.antecedents, TIMED_CONFIG
     rng = np.random.default_rng(0)
     states = rng.random((2 * n_steps, DIMENSIONS))
     actions = rng.integers(ACTIONS, size=n_steps)

@@ -110,13 +110,18 @@ class ValueFunction(Protocol):
 
 @dataclass(frozen=True)
 class FQLConfig:
-    """Hyper-parameters of fuzzy Q-learning, validated on construction (FuzzyQError naming the bad field)."""
+    """Hyper-parameters of fuzzy Q-learning, validated on construction (FuzzyQError naming the bad field).
+
+    The field defaults are the one home of the learner's defaults: those of the full rule base on the navigation
+    task (a per-rule step size decaying with the visits, α = 0.5 / (1 + n)^0.6, γ = 0.95, ε from 0.3 to 0.02 over the
+    first half of the default 300k-step run; docs/decisions). The reduced forms' step sizes are their recipes
+    (:data:`fuzzy_q_ros.navigation.designs.RECIPES`)."""
 
     discount: float = 0.95
     """γ of eq. 7, in [0, 1]."""
-    step_size: float = 0.2
+    step_size: float = 0.5
     """α of eq. 7 (its initial value under the ``visits`` schedule), in (0, 1]."""
-    step_size_schedule: str = "constant"
+    step_size_schedule: str = "visits"
     """``constant``: α everywhere; ``visits``: α / (1 + n)^exponent per rule-action, n its summed firing strength;
     ``steps``: α / (1 + t / step_size_horizon)^exponent for every rule at learning step t (a schedule that needs no
     per-rule counts, for learning in the reduced form)."""
@@ -131,8 +136,9 @@ class FQLConfig:
     """ε at global step 0, in [0, 1]."""
     epsilon_end: float = 0.02
     """ε after ``epsilon_decay_steps`` learning steps and from then on, in [0, 1]."""
-    epsilon_decay_steps: int = 100_000
-    """Number of learning steps over which ε falls linearly from start to end; 0 means ``epsilon_end`` at once."""
+    epsilon_decay_steps: int = 150_000
+    """Number of learning steps over which ε falls linearly from start to end; 0 means ``epsilon_end`` at once
+    (the default: half of the default run, :func:`fuzzy_q_ros.navigation.defaults.learner_config`)."""
     temperature: float = 0.05
     """Boltzmann temperature τ (in units of Q̃), > 0."""
     trace_decay: float = 0.0

@@ -51,18 +51,16 @@ from fuzzy_q_ros.navigation.defaults import (
     DEFAULT_STEPS,
     EVAL_SEED,
     FINAL_EVAL_EPISODES,
-    LAYOUTS,
     OBSERVATIONS,
-    OBSTACLES,
     PEERS,
     TRIAL_LEARNERS,
     learner_config,
 )
-from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, RECIPES, scratch_learner
 from fuzzy_q_ros.navigation.evaluation import evaluate
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import TrainConfig, train
 from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
+from fuzzy_q_ros.task import LAYOUTS, OBSTACLE_COUNT
 from sim_node.world_config import WorldConfig
 
 LEARNERS = TRIAL_LEARNERS + PEERS
@@ -85,7 +83,7 @@ class Trial:
     steps: int = DEFAULT_STEPS
     layout: str = LAYOUTS[0]
     """World layout of training and evaluation."""
-    obstacles: int = OBSTACLES
+    obstacles: int = OBSTACLE_COUNT
     ranks: tuple[int, ...] = DEFAULT_RANKS
     """Ranks (state modes, then the action) of a ``reduced`` learner's HOSVD, or of the reduced form a ``scratch``
     learner learns in (its recipe's other settings kept)."""
@@ -204,13 +202,11 @@ def run_trial(trial: Trial) -> TrialResult:
                                       hyper=trial.hyper)
         return TrialResult(trial.trial_id, trial.parameters(), **{**measured, "curve": _thinned(measured["curve"])})
     design = trial.state_design()
-    start = None
-    if trial.learner == "scratch":
-        recipe = dataclasses.replace(RECIPES[DESIGN_NAMES[0]], ranks=trial.ranks)
-        start = scratch_learner(DESIGN_NAMES[0], trial.steps, trial.seed, recipe, **trial.hyper)
+    form = ({"rule_base": "reduced_adaptive", "parameters": {"reduction_ranks": trial.ranks, **trial.hyper}}
+            if trial.learner == "scratch" else {"fql": trial.fql()})
     cpu_began = time.process_time()
     trained = train(TrainConfig(steps=trial.steps, seed=trial.seed, world=world, design=design,
-                                fql=start.config if start else trial.fql(), curve_every=TRIAL_CURVE_EVERY), start)
+                                curve_every=TRIAL_CURVE_EVERY, **form))
     train_cpu_seconds = time.process_time() - cpu_began
     learner = trained.learner
     if trial.learner == "reduced":

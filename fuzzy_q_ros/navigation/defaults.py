@@ -2,19 +2,18 @@
 
 The nodes declare their parameters from these values (:mod:`fuzzy_q_ros.navigation.lifecycle` for the learner,
 :class:`sim_node.world.WorldConfig` for the world), the CLI takes its option defaults from here, and a test checks
-``config/*.yaml`` against the declarations, so a default has one source and cannot drift.
+``config/*.yaml`` against the declarations, so a default has one source and cannot drift. The facts the simulator
+shares with the learner (robots, layouts, beams, sizes and speeds) are :mod:`fuzzy_q_ros.task`, below both.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import Any
+from typing import Any, Protocol
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig
 from fuzzy_q_ros.navigation.state import StateDesign
-from sim_node.layouts import LAYOUT_NAMES
-from sim_node.world import WorldConfig
-from sim_node.world_config import ROBOTS, robot_world
 
 DEFAULT_STEPS = 300_000
 """The default step budget of a training run (``fuzzy_q train``, :class:`~.training.TrainConfig`) and the run
@@ -52,8 +51,6 @@ STABILITY_TAIL = 0.2
 MAX_MINUTES = 9.0
 """The default wall-clock cap of ``fuzzy_q train``, so that `make run` (start-up, training and evaluation) stays
 within 10 minutes on a slower machine: the learner stops at the first episode end after it."""
-NUM_RAYS = WorldConfig.num_rays
-"""Beams of ``/scan`` the learner expects (the world's ray count)."""
 PAIRING_WINDOW = 8
 """Incomplete steps the learner node keeps while it waits for their other messages."""
 LATENCY_WINDOW = 1000
@@ -85,10 +82,6 @@ ROBOT_DESIGNS: dict[str, dict[str, Any]] = {
 diff_drive robot's clearance and distance centres are the omni ones scaled with its layout
 (:data:`~sim_node.world_config.ROBOT_PRESETS`), and its memory dimension (the heading it still turns to, relative to
 the goal) has 9 sets 45° apart (docs/decisions/0018-diff-drive-design.md)."""
-LAYOUTS = LAYOUT_NAMES
-"""World layouts (:mod:`sim_node.layouts`)."""
-OBSTACLES = WorldConfig.obstacle_count
-"""Obstacles of the random layout."""
 MODES = ("train", "eval")
 """Learner modes: learn by eq. 7 with exploration, or act greedily without learning."""
 RULE_BASES = ("full", "reduced", "reduced_adaptive")
@@ -106,11 +99,19 @@ OBSERVATIONS = ("features", "raw")
 """What a peer observes: the fuzzy learner's state, or the env's rays and goal."""
 POLICIES = ("learned", "straight")
 """Evaluated policies: the learner's greedy one, or heading straight for the goal (the baseline)."""
-ROBOT_NAMES = ROBOTS
-"""The robots (:data:`sim_node.world_config.ROBOTS`); ``fuzzy_q train --robot`` defaults to the first."""
 
 
-def robot_design(world: WorldConfig, **overrides: Any) -> StateDesign:
+class RobotWorld(Protocol):
+    """What a robot's state design takes from its world (:class:`sim_node.world_config.WorldConfig` is one)."""
+
+    robot: str
+    robot_radius: float
+    max_speed: float
+    max_yaw_rate: float
+    control_period: float
+
+
+def robot_design(world: RobotWorld, **overrides: Any) -> StateDesign:
     """The state design of ``world``'s robot: its :data:`ROBOT_DESIGNS` entry with the world's robot radius, speed,
     yaw rate and control period; ``overrides`` replace fields."""
     values = {"robot": world.robot, "robot_radius": world.robot_radius, "max_speed": world.max_speed,
@@ -119,18 +120,7 @@ def robot_design(world: WorldConfig, **overrides: Any) -> StateDesign:
     return StateDesign(**values)
 
 
-def robot_settings(robot: str) -> tuple[WorldConfig, StateDesign]:
-    """The world (:func:`~sim_node.world_config.robot_world`) and the state design (:func:`robot_design`) of
-    ``robot``."""
-    world = robot_world(robot)
-    return world, robot_design(world)
-
-
 def learner_config(steps: int = DEFAULT_STEPS, seed: int = 0, **overrides: Any) -> FQLConfig:
-    """The default hyper-parameters for a run of ``steps`` learning steps: a per-rule step size decaying with the
-    visits, α = 0.5 / (1 + n)^0.6, γ = 0.95, ε from 0.3 to 0.02 linearly over the first half of the run;
-    ``overrides`` replace fields (docs/decisions: step size and exploration schedule)."""
-    values = {"discount": 0.95, "step_size": 0.5, "step_size_schedule": "visits", "step_size_exponent": 0.6,
-              "epsilon_start": 0.3, "epsilon_end": 0.02, "epsilon_decay_steps": max(steps // 2, 1), "seed": seed}
-    values.update(overrides)
-    return FQLConfig(**values)
+    """:class:`FQLConfig`'s defaults for a run of ``steps`` learning steps: ε falls over the first half of the run;
+    ``overrides`` replace fields."""
+    return dataclasses.replace(FQLConfig(), epsilon_decay_steps=max(steps // 2, 1), seed=seed, **overrides)

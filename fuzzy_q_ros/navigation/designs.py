@@ -17,12 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError, check_choice
-from fuzzy_q_ros.navigation.defaults import DEFAULT_RANKS, learner_config
+from fuzzy_q_ros.navigation.defaults import DEFAULT_RANKS
 from fuzzy_q_ros.navigation.state import StateDesign
-from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 
 DESIGNS: dict[str, StateDesign] = {
     "default": StateDesign(),
@@ -106,18 +104,3 @@ def coarse_partitions(recipe: ScratchRecipe) -> list[RuspiniPartition] | None:
         return None
     within = DESIGNS[recipe.coarse]
     return [*within.partitions(), RuspiniPartition(within.action_angles)]
-
-
-def scratch_learner(name: str, steps: int, seed: int, recipe: ScratchRecipe | None = None,
-                    **overrides: object) -> FuzzyQLearner:
-    """A learner on the reduced form of design ``name`` from scratch, by its recipe (or ``recipe``), with
-    :func:`~fuzzy_q_ros.navigation.defaults.learner_config`'s exploration for ``steps`` steps and ``overrides``
-    of the learner's configuration; the full tensor is never allocated."""
-    design, recipe = design_named(name), recipe or RECIPES[name]
-    growing = recipe.growth_threshold is not None
-    value_function = ReducedValueFunction.from_scratch(
-        design.partitions(), RuspiniPartition(design.action_angles), recipe.ranks,
-        growth_threshold=recipe.growth_threshold, max_parameters=recipe.max_parameters, track_residuals=growing,
-        residual_sketch=recipe.residual_sketch, coarse=coarse_partitions(recipe))
-    config: FQLConfig = learner_config(steps, seed, **{**recipe.step_size_parameters(), **overrides})
-    return FuzzyQLearner(value_function, config)

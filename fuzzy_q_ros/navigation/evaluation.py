@@ -1,25 +1,24 @@
-"""Greedy evaluation of a policy on fresh seeded worlds, the state design a rule base describes and the robot a
-checkpoint was trained for."""
+"""Greedy evaluation of a policy on fresh seeded worlds, in process (the world of :mod:`sim_node.world`)."""
 
 from __future__ import annotations
 
 import dataclasses
-import math
-import os
 from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from fuzzy_q_ros.core.checkpoint import read_task
 from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.agent import NavigationAgent
-from fuzzy_q_ros.navigation.defaults import EVAL_SEED, OBSTACLES, ROBOT_NAMES, robot_design
+from fuzzy_q_ros.navigation.defaults import EVAL_SEED, robot_design
 from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.navigation.trained_task import design_of
 from fuzzy_q_ros.navigation.training import run_episode
+from fuzzy_q_ros.task import OBSTACLE_COUNT
 from sim_node.world import World, WorldConfig
+from sim_node.world_config import robot_world
 
 
 @dataclass(frozen=True)
@@ -51,7 +50,7 @@ class EvaluationResult:
 
 
 def evaluate(policy: FuzzyQLearner | str, episodes: int, seed: int = EVAL_SEED, *, layout: str = "random",
-             obstacles: int = OBSTACLES, world: WorldConfig | None = None,
+             obstacles: int = OBSTACLE_COUNT, world: WorldConfig | None = None,
              design: StateDesign | None = None) -> EvaluationResult:
     """Greedy evaluation on the fresh worlds of seeds ``seed, seed + 1, …`` (no learning).
 
@@ -81,48 +80,8 @@ def evaluate(policy: FuzzyQLearner | str, episodes: int, seed: int = EVAL_SEED, 
         layout=layout, obstacles=obstacles, outcomes=tuple(episode.outcome for episode in played))
 
 
-def design_of(value_function: object, robot_radius: float = WorldConfig.robot_radius,
-              max_speed: float = WorldConfig.max_speed, *, world: WorldConfig | None = None) -> StateDesign:
-    """The :class:`StateDesign` a value function's partitions describe; FuzzyQError when they fit none.
-
-    ``world``, when given, supplies the robot, its radius, speed, yaw rate and control period (else the omni robot
-    with ``robot_radius`` and ``max_speed``). The last partition is the memory dimension when its centres span
-    [-π, π]; the one before it (or the last) is the goal distance; the others are the sectors (identical
-    partitions).
-    """
-    partitions = list(getattr(value_function, "partitions", ()))
-    action = getattr(value_function, "action_partition", None)
-    if len(partitions) < 2 or action is None:
-        raise FuzzyQError("the value function has no state/action partitions to infer the state design from")
-    memory = bool(np.isclose(partitions[-1].centres[0], -math.pi) and np.isclose(partitions[-1].centres[-1], math.pi))
-    sectors = len(partitions) - 1 - int(memory)
-    values = {"sectors": sectors, "clearance_centres": tuple(partitions[0].centres),
-              "distance_centres": tuple(partitions[sectors].centres), "memory": memory, "actions": action.size}
-    if memory:
-        values["memory_centres"] = tuple(partitions[-1].centres)
-    if world is None:
-        design = StateDesign(**values, robot_radius=robot_radius, max_speed=max_speed)
-    else:
-        design = robot_design(world, **values)
-    if not design.matches(value_function):
-        raise FuzzyQError("the value function's partitions do not describe a navigation state design "
-                          f"({[p.size for p in partitions]} sets, {action.size} actions)")
-    return design
-
-
-def checkpoint_robot(path: str | os.PathLike) -> str:
-    """The robot (:data:`~fuzzy_q_ros.navigation.defaults.ROBOT_NAMES`) a learner checkpoint was trained for: its
-    ``task.robot``, ``omni`` for a checkpoint that names none."""
-    robot = read_task(path).get("robot", ROBOT_NAMES[0])
-    if robot not in ROBOT_NAMES:
-        raise FuzzyQError(f"checkpoint {path}: task robot {robot!r} is not one of {ROBOT_NAMES}")
-    return robot
-
-
-def require_robot(path: str | os.PathLike, robot: str) -> None:
-    """FuzzyQError unless the checkpoint at ``path`` was trained for ``robot`` (its actions would command another
-    robot's motion)."""
-    trained = checkpoint_robot(path)
-    if trained != robot:
-        raise FuzzyQError(f"checkpoint {path} was trained for the {trained} robot, not {robot}: use robot "
-                          f"{trained} (or a checkpoint trained for {robot})")
+def robot_settings(robot: str) -> tuple[WorldConfig, StateDesign]:
+    """The world (:func:`~sim_node.world_config.robot_world`) and the state design
+    (:func:`~fuzzy_q_ros.navigation.defaults.robot_design`) of ``robot``."""
+    world = robot_world(robot)
+    return world, robot_design(world)

@@ -34,6 +34,7 @@ import dataclasses
 import math
 import time
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -47,15 +48,14 @@ from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.agent import NavigationAgent
 from fuzzy_q_ros.navigation.defaults import (
+    ADAPTIVE_MAX_PARAMETERS,
     CHECKPOINT_EVERY_EPISODES,
     CHECKPOINT_EVERY_SECONDS,
     CHECKPOINT_FILE,
     DEFAULT_RANKS,
     DEFAULT_STEPS,
-    GROWTH_THRESHOLD,
     LATENCY_WINDOW,
     MODES,
-    NUM_RAYS,
     PAIRING_WINDOW,
     REDUCE_EVERY_EPISODES,
     RESIDUAL_SKETCH,
@@ -63,14 +63,15 @@ from fuzzy_q_ros.navigation.defaults import (
     RULE_BASES,
     learner_config,
 )
-from fuzzy_q_ros.navigation.designs import DESIGNS, RECIPES, coarse_partitions, full_consequents
-from fuzzy_q_ros.navigation.evaluation import require_robot
+from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, DESIGNS, RECIPES, coarse_partitions, full_consequents
 from fuzzy_q_ros.navigation.metrics import EpisodeStats
 from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.navigation.trained_task import require_robot
 from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction, choose_refinement
 from fuzzy_q_ros.reduced_learning.visits import MarginalVisits
 from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
+from fuzzy_q_ros.task import NUM_RAYS
 
 ParameterValue = bool | int | float | str | list[int] | list[float]
 """A ROS parameter value as the learner node declares it."""
@@ -125,11 +126,12 @@ class LearnerSettings:
     reduce_after_steps: int = 0
     """``reduced_adaptive``: full learning for this many steps, then HOSVD to ``reduction_ranks`` (0 without
     ``checkpoint_in``: learning in the reduced form from the first step)."""
-    growth_threshold: float = GROWTH_THRESHOLD
-    """``reduced_adaptive``: grow a mode's rank when its unrepresented update norm exceeds this."""
+    growth_threshold: float = 0.0
+    """``reduced_adaptive``: grow a mode's rank when its unrepresented update norm exceeds this (0: fixed ranks, the
+    recipe of both named designs)."""
     max_ranks: tuple[int, ...] = (0,)
     """``reduced_adaptive``: per-mode rank caps ((0,): the mode sizes)."""
-    max_parameters: int = 0
+    max_parameters: int = ADAPTIVE_MAX_PARAMETERS
     """``reduced_adaptive``: stored-size budget of rank growth (0: none)."""
     residual_sketch: int = RESIDUAL_SKETCH
     """``reduced_adaptive``: width of the residual sketches that decide growth (0: the exact accumulators)."""
@@ -147,9 +149,12 @@ class LearnerSettings:
         for name in _AT_LEAST_ONE:
             if getattr(self, name) < 1:
                 raise FuzzyQError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("max_seconds", "checkpoint_every_seconds"):
+        for name in ("max_seconds", "checkpoint_every_seconds", "growth_threshold"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
                 raise FuzzyQError(f"{name} must be a finite number >= 0 (0: off), got {getattr(self, name)}")
+        if self.growth_threshold and self.rule_base != "reduced_adaptive":
+            raise FuzzyQError(f"growth_threshold {self.growth_threshold:g}: ranks grow only with rule_base "
+                              f"reduced_adaptive, not {self.rule_base!r}")
         if self.mode == "eval" and not self.checkpoint_in:
             raise FuzzyQError("checkpoint_in must name a checkpoint in eval mode")
         object.__setattr__(self, "reduction_ranks", tuple(self.reduction_ranks))
@@ -160,14 +165,75 @@ class LearnerSettings:
         return self.mode == "train"
 
 
+RECIPE_PARAMETERS = ("reduction_ranks", "growth_threshold", "step_size", "step_size_schedule", "step_size_exponent",
+                     "step_size_horizon")
+"""The learner's parameters that belong to its rule base form's recipe (:func:`form_recipe`): the learner node
+declares them without a value, and one left unset takes the recipe's, whatever starts the learner (``fuzzy_q train``,
+``ros2 run`` or ``ros2 launch`` with the YAML, a sweep, :func:`learner_options` from the API)."""
+STEP_SIZE_FIELDS = ("step_size", "step_size_schedule", "step_size_exponent", "step_size_horizon")
+
+
 def learner_node_parameters() -> dict[str, ParameterValue]:
     """Every parameter of the learner node with its default, as declared (tuples as lists): the
-    :class:`LearnerSettings`, the :class:`StateDesign` and the hyper-parameters of
-    :func:`~fuzzy_q_ros.navigation.defaults.learner_config` for :data:`DEFAULT_STEPS`."""
+    :class:`LearnerSettings`, the :class:`StateDesign` and the :class:`FQLConfig` of
+    :func:`~fuzzy_q_ros.navigation.defaults.learner_config` for :data:`DEFAULT_STEPS`; a name of
+    :data:`RECIPE_PARAMETERS` shows the full form's recipe on the default design (its type; the node declares it
+    unset)."""
     values: dict[str, Any] = {}
     for group in (LearnerSettings(), StateDesign(), learner_config(DEFAULT_STEPS)):
         values.update(dataclasses.asdict(group))
+    values.update(form_recipe(LearnerSettings.rule_base, StateDesign()))
     return {name: list(value) if isinstance(value, tuple) else value for name, value in values.items()}
+
+
+def form_recipe(rule_base: str, design: StateDesign) -> dict[str, Any]:
+    """The values of :data:`RECIPE_PARAMETERS` with which ``rule_base`` learns on ``design``: the ranks of the
+    design's recipe (:data:`~fuzzy_q_ros.navigation.designs.RECIPES`; the default design's for an unnamed one),
+    fixed unless the recipe grows them, and the step sizes of the recipe for the reduced forms or
+    :class:`FQLConfig`'s (per-rule visit counts) for the full rule base."""
+    recipe = RECIPES[design_name(design) or DESIGN_NAMES[0]]
+    full = FQLConfig()
+    steps = ({name: getattr(full, name) for name in STEP_SIZE_FIELDS} if rule_base == "full"
+             else recipe.step_size_parameters())
+    return {"reduction_ranks": recipe.ranks, "growth_threshold": recipe.growth_threshold or 0.0, **steps}
+
+
+class LearnerOptions(NamedTuple):
+    """Everything a learner is built from: :class:`RuleBaseLifecycle`'s arguments."""
+
+    settings: LearnerSettings
+    design: StateDesign
+    fql: FQLConfig
+
+
+def learner_options(values: Mapping[str, Any], steps: int = DEFAULT_STEPS) -> LearnerOptions:
+    """The options of a learner from parameter values (names of :func:`learner_node_parameters`; a missing name
+    takes its default, with ε decaying over the first half of ``steps``; a name of :data:`RECIPE_PARAMETERS` that
+    is missing or None the form's recipe, :func:`form_recipe`). FuzzyQError names a bad value."""
+    unknown = sorted(set(values) - set(learner_node_parameters()))
+    if unknown:
+        raise FuzzyQError(f"unknown learner parameter(s) {', '.join(unknown)}")
+    given = {name: value for name, value in values.items() if value is not None}
+    design = StateDesign(**_fields(StateDesign, given))
+    recipe = form_recipe(given.get("rule_base", LearnerSettings.rule_base), design)
+    resolved = {**recipe, **given}
+    settings = LearnerSettings(**_fields(LearnerSettings, resolved))
+    fql = dataclasses.replace(learner_config(steps), **_fields(FQLConfig, resolved))
+    return LearnerOptions(settings, design, fql)
+
+
+def build_learner(values: Mapping[str, Any], steps: int = DEFAULT_STEPS) -> FuzzyQLearner:
+    """The learner the learner node would start with from these parameter values (:func:`learner_options`; no
+    checkpoint is written unless ``checkpoint_out`` is given): the one builder of the CLI's graph, the in-process
+    trainer, the sweeps' trials and the benchmarks."""
+    return RuleBaseLifecycle(*learner_options({"checkpoint_out": "", **values}, steps)).learner
+
+
+def _fields(cls: type, values: Mapping[str, Any]) -> dict[str, Any]:
+    """The entries of ``values`` that are fields of dataclass ``cls`` (lists as tuples where the field is one)."""
+    names = {field.name for field in dataclasses.fields(cls)}
+    return {name: tuple(value) if isinstance(value, list) else value
+            for name, value in values.items() if name in names}
 
 
 class Reduction(NamedTuple):
@@ -372,7 +438,7 @@ class RuleBaseLifecycle:
                 return learner
             return _continue(learner, self._adaptive(vf))
         if settings.learning and isinstance(vf, ReducedRuleBase):
-            vf = ReducedValueFunction.from_reduced(vf, vf.partitions, vf.action_partition)
+            vf = ReducedValueFunction.from_reduced(vf, vf.partitions, vf.action_partition, track_residuals=False)
         return _continue(learner, vf)
 
     def _adaptive(self, vf: object) -> ReducedValueFunction:
@@ -410,8 +476,11 @@ class RuleBaseLifecycle:
             raise FuzzyQError(f"reduction_ranks / max_ranks / max_parameters: {error}") from None
 
     def _growth(self) -> dict[str, Any]:
-        """The rank-growth keyword arguments of a :class:`ReducedValueFunction` from the settings."""
+        """The rank-growth keyword arguments of a :class:`ReducedValueFunction` from the settings: with
+        ``growth_threshold`` 0 fixed ranks, no residual statistics."""
         settings = self.settings
+        if not settings.growth_threshold > 0.0:
+            return {"growth_threshold": None, "track_residuals": False}
         return {"growth_threshold": settings.growth_threshold,
                 "max_ranks": None if settings.max_ranks == (0,) else settings.max_ranks,
                 "max_parameters": settings.max_parameters or None, "residual_sketch": settings.residual_sketch}

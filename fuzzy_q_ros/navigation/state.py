@@ -42,8 +42,7 @@ from numpy.typing import ArrayLike
 from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
-from sim_node.world import WorldConfig
-from sim_node.world_config import ROBOTS
+from fuzzy_q_ros.task import CONTROL_PERIOD, MAX_SPEED, MAX_YAW_RATE, ROBOT_RADIUS, ROBOTS
 
 TWO_PI = 2.0 * math.pi
 
@@ -76,16 +75,16 @@ class StateDesign:
     """Ruspini centres of the memory dimension (rad)."""
     actions: int = 16
     """U, the number of goal-relative headings (>= 2)."""
-    robot_radius: float = WorldConfig.robot_radius
+    robot_radius: float = ROBOT_RADIUS
     """Subtracted from the ranges (measured from the robot centre) to give clearances (m, >= 0)."""
-    max_speed: float = WorldConfig.max_speed
+    max_speed: float = MAX_SPEED
     """Speed of every action (m/s, > 0)."""
-    robot: str = WorldConfig.robot
-    """The robot the actions command (:data:`~sim_node.world_config.ROBOTS`): ``omni`` translates along the
+    robot: str = ROBOTS[0]
+    """The robot the actions command (:data:`~fuzzy_q_ros.task.ROBOTS`): ``omni`` translates along the
     heading, ``diff_drive`` turns and drives (:func:`turn_then_drive`) and remembers the heading it still turns to."""
-    max_yaw_rate: float = WorldConfig.max_yaw_rate
+    max_yaw_rate: float = MAX_YAW_RATE
     """``diff_drive``: the largest yaw rate of a command (rad/s, > 0)."""
-    control_period: float = WorldConfig.control_period
+    control_period: float = CONTROL_PERIOD
     """``diff_drive``: the duration of one command (s, > 0), over which it turns onto the heading."""
 
     def __post_init__(self) -> None:

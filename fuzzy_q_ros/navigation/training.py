@@ -12,13 +12,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.navigation.agent import NavigationAgent
-from fuzzy_q_ros.navigation.defaults import CURVE_EVERY, DEFAULT_STEPS, ROLLING_WINDOW, learner_config
+from fuzzy_q_ros.navigation.defaults import CURVE_EVERY, DEFAULT_STEPS, ROLLING_WINDOW
+from fuzzy_q_ros.navigation.lifecycle import RuleBaseLifecycle, learner_options
 from fuzzy_q_ros.navigation.metrics import EpisodeStats
 from fuzzy_q_ros.navigation.state import StateDesign
 from sim_node.world import World, WorldConfig
@@ -59,8 +60,15 @@ class TrainConfig:
     """The world (its ``seed`` is replaced by the run seed)."""
     design: StateDesign = field(default_factory=StateDesign)
     """The state design (its robot radius and speed should match the world)."""
+    rule_base: str = "full"
+    """The form that learns (:data:`~fuzzy_q_ros.navigation.defaults.RULE_BASES`), built and switched by the
+    learner node's :class:`~fuzzy_q_ros.navigation.lifecycle.RuleBaseLifecycle` with its recipe."""
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+    """Learner node parameters over the form's recipe and the defaults (e.g. ``growth_threshold``,
+    ``reduce_after_steps``, ``reduction_ranks``; :func:`~fuzzy_q_ros.navigation.lifecycle.learner_options`)."""
     fql: FQLConfig | None = None
-    """Hyper-parameters; :func:`learner_config` (steps, seed) when ``None``."""
+    """Hyper-parameters that replace the recipe's and the defaults (None: those of
+    :func:`~fuzzy_q_ros.navigation.lifecycle.learner_options` for ``steps`` and ``seed``)."""
     window: int = ROLLING_WINDOW
     """Episodes of the rolling rates in the learning curve."""
     curve_every: int = CURVE_EVERY
@@ -85,18 +93,31 @@ class TrainResult:
 
 def train(config: TrainConfig, learner: FuzzyQLearner | None = None,
           progress: Callable[[dict[str, float]], None] | None = None) -> TrainResult:
-    """Train (or continue training ``learner``) in-process for ``config.steps`` steps; see :class:`TrainConfig`."""
+    """Train (or continue training ``learner``) in-process for ``config.steps`` steps; see :class:`TrainConfig`.
+    Without ``learner`` the learner and the life of its rule base are the learner node's
+    (:class:`~fuzzy_q_ros.navigation.lifecycle.RuleBaseLifecycle` from the same options), so the graph and this
+    loop learn the same rule base from the same seed."""
     world_config = dataclasses.replace(config.world, seed=config.seed)
+    lifecycle = None
     if learner is None:
-        learner = FuzzyQLearner(config.design.rule_base(), config.fql or learner_config(config.steps, config.seed))
-    agent = NavigationAgent(learner, config.design, learn=True)
+        values = {**dataclasses.asdict(config.design), "rule_base": config.rule_base, "seed": config.seed,
+                  "checkpoint_out": "", "reduce_every_episodes": 0, **config.parameters}
+        settings, design, fql = learner_options(values, config.steps)
+        lifecycle = RuleBaseLifecycle(settings, design, config.fql or fql)
+        agent = lifecycle.agent
+    else:
+        agent = NavigationAgent(learner, config.design, learn=True)
     stats = EpisodeStats(config.window)
     curve: list[dict[str, float]] = []
+    learner = agent.learner
     start_steps, episodes = learner.global_step, 0
     began = time.perf_counter()
     with World(world_config) as world:
         while learner.global_step - start_steps < config.steps:
             outcome, _, _ = run_episode(world, agent)
+            if lifecycle is not None:
+                lifecycle.end_episode(outcome)
+            learner = agent.learner
             stats.add(outcome)
             episodes += 1
             if episodes % config.curve_every == 0:

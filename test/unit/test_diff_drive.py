@@ -13,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.defaults import ROBOT_DESIGNS, robot_settings
+from fuzzy_q_ros.navigation.defaults import ROBOT_DESIGNS
+from fuzzy_q_ros.navigation.evaluation import robot_settings
 from fuzzy_q_ros.navigation.state import StateBuilder, StateDesign, turn_then_drive
 from sim_node.kinematics import Pose, StepPath, limited
 from sim_node.layouts import Layout, Obstacle
@@ -217,7 +218,7 @@ def test_a_checkpoint_records_its_robot_and_another_robot_refuses_it(tmp_path: P
     from fuzzy_q_ros.core.checkpoint import save_learner
     from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
     from fuzzy_q_ros.navigation.driving import DriveSettings, DrivingPolicy
-    from fuzzy_q_ros.navigation.evaluation import checkpoint_robot, design_of
+    from fuzzy_q_ros.navigation.trained_task import checkpoint_robot, design_of
 
     world, design = robot_settings("diff_drive")
     learner = FuzzyQLearner(design.rule_base(), FQLConfig())

@@ -35,7 +35,7 @@ def core(index: int) -> np.ndarray:
 def test_update_on_the_cores_is_tabular_q_learning(terminated: bool, truncated: bool) -> None:
     rng = np.random.default_rng(1)
     rule_base = grid_rule_base(rng)
-    learner = FuzzyQLearner(rule_base, FQLConfig(discount=0.9, step_size=0.3))
+    learner = FuzzyQLearner(rule_base, FQLConfig(step_size_schedule="constant", discount=0.9, step_size=0.3))
     for _ in range(30):
         table = rule_base.q.reshape(12, 3).copy()
         i, j, action, reward = rng.integers(12), rng.integers(12), int(rng.integers(3)), float(rng.normal())
@@ -51,7 +51,7 @@ def test_update_on_the_cores_is_tabular_q_learning(terminated: bool, truncated: 
 
 def test_update_between_cores_spreads_by_firing_strength() -> None:
     rule_base = RuleBase([RuspiniPartition([0.0, 1.0])], RuspiniPartition([0.0, 1.0]))
-    learner = FuzzyQLearner(rule_base, FQLConfig(step_size=0.5))
+    learner = FuzzyQLearner(rule_base, FQLConfig(step_size_schedule="constant", step_size=0.5))
     learner.learn(np.array([0.25]), 1, 1.0, np.array([0.0]), terminated=True)
     np.testing.assert_allclose(rule_base.q, [[0.0, 0.375], [0.0, 0.125]])
     np.testing.assert_allclose(rule_base.visits, [[0.0, 0.75], [0.0, 0.25]])
@@ -91,7 +91,7 @@ def test_learning_converges_to_value_iteration_q_star() -> None:
     q_star = value_iteration(next_state, reward, terminal, gamma)
     rule_base = grid_rule_base(rng, n_actions)
     rule_base.q[...] = 0.0
-    config = FQLConfig(discount=gamma, step_size=0.5, epsilon_start=1.0, epsilon_end=1.0, seed=3)
+    config = FQLConfig(step_size_schedule="constant", discount=gamma, step_size=0.5, epsilon_start=1.0, epsilon_end=1.0, seed=3)
     learner = FuzzyQLearner(rule_base, config)
     state = int(rng.integers(n_states))
     for step in range(30_000):
@@ -143,7 +143,7 @@ def test_watkins_traces_match_a_tabular_q_lambda_oracle() -> None:
     rule_base = grid_rule_base(rng)
     oracle = rule_base.q.reshape(12, 3).copy()
     traces = np.zeros_like(oracle)
-    config = FQLConfig(discount=gamma, step_size=alpha, trace_decay=lam, trace_cutoff=0.0, epsilon_start=0.3,
+    config = FQLConfig(step_size_schedule="constant", discount=gamma, step_size=alpha, trace_decay=lam, trace_cutoff=0.0, epsilon_start=0.3,
                        epsilon_end=0.3, seed=2)
     learner = FuzzyQLearner(rule_base, config)
     state, cuts = int(rng.integers(12)), 0
@@ -167,7 +167,7 @@ def test_watkins_traces_match_a_tabular_q_lambda_oracle() -> None:
 
 def test_traces_propagate_a_terminal_reward_down_a_chain() -> None:
     rule_base = RuleBase([RuspiniPartition.uniform(0.0, 4.0, 5)], RuspiniPartition([0.0, 1.0]))
-    learner = FuzzyQLearner(rule_base, FQLConfig(discount=0.9, step_size=0.5, trace_decay=0.5, trace_cutoff=0.0,
+    learner = FuzzyQLearner(rule_base, FQLConfig(step_size_schedule="constant", discount=0.9, step_size=0.5, trace_decay=0.5, trace_cutoff=0.0,
                                                  epsilon_start=0.0, epsilon_end=0.0))
     for k in range(4):
         assert learner.act(np.array([float(k)])) == 0

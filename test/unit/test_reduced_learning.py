@@ -38,7 +38,7 @@ def test_reduced_learning_on_full_bases_equals_full_learning(trace_decay):
     bases = [random_orthogonal(rng, size) for size in q.shape]
     core = multi_mode_product(q, [basis.T for basis in bases])
     reduced = ReducedValueFunction(core, bases, PARTITIONS, ACTIONS, growth_threshold=1e-6)
-    config = FQLConfig(trace_decay=trace_decay, seed=3)
+    config = FQLConfig(step_size_schedule="constant", trace_decay=trace_decay, seed=3)
     learners = FuzzyQLearner(full, config), FuzzyQLearner(reduced, config)
     for state, action, reward, next_state, terminated, truncated in transitions(rng, 300):
         errors = [learner.learn(state, action, reward, next_state, terminated=terminated, truncated=truncated)

@@ -33,13 +33,10 @@ from fuzzy_q_ros.navigation.defaults import (
     EVAL_EPISODES,
     EVAL_RULE_BASES,
     EVAL_SEED,
-    LAYOUTS,
-    OBSTACLES,
     POLICIES,
-    ROBOT_NAMES,
-    robot_settings,
 )
 from fuzzy_q_ros.navigation.designs import DESIGN_NAMES
+from fuzzy_q_ros.task import LAYOUTS, OBSTACLE_COUNT, ROBOTS
 
 NAME = "eval"
 HELP = "greedy evaluation of a checkpoint (or the straight-line baseline) on fresh seeded worlds"
@@ -50,15 +47,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=EVAL_EPISODES,
                         help=f"number of episodes (default {EVAL_EPISODES})")
     parser.add_argument("--seed", type=int, default=EVAL_SEED, help=f"first episode seed (default {EVAL_SEED})")
-    parser.add_argument("--robot", choices=ROBOT_NAMES,
+    parser.add_argument("--robot", choices=ROBOTS,
                         help="the robot and its world (default: the checkpoint's; with --policy straight "
-                             f"{ROBOT_NAMES[0]})")
+                             f"{ROBOTS[0]})")
     parser.add_argument("--design", choices=DESIGN_NAMES,
                         help="check that the checkpoint was trained with this named state design (its partitions "
                              "give the design; a mismatch is refused)")
     parser.add_argument("--layout", choices=LAYOUTS, default=LAYOUTS[0], help=f"world layout (default {LAYOUTS[0]})")
-    parser.add_argument("--obstacles", type=int, default=OBSTACLES,
-                        help=f"obstacles of the random layout (default {OBSTACLES})")
+    parser.add_argument("--obstacles", type=int, default=OBSTACLE_COUNT,
+                        help=f"obstacles of the random layout (default {OBSTACLE_COUNT})")
     parser.add_argument("--rule-base", choices=EVAL_RULE_BASES,
                         help="rule base to act on: full, or reduced (a full checkpoint's HOSVD to --ranks); default "
                              "the checkpoint's own form")
@@ -72,14 +69,15 @@ def evaluation(args: argparse.Namespace) -> dict:
     from fuzzy_q_ros.core.checkpoint import load_learner
     from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
     from fuzzy_q_ros.core.rule_base import RuleBase
-    from fuzzy_q_ros.navigation.evaluation import checkpoint_robot, evaluate, require_robot
+    from fuzzy_q_ros.navigation.evaluation import evaluate, robot_settings
+    from fuzzy_q_ros.navigation.trained_task import checkpoint_robot, require_robot
     from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
 
     report: dict = {"policy": args.policy}
     if args.policy == "straight":
         if args.checkpoint is not None or args.rule_base is not None or args.ranks is not None or args.design:
             raise FuzzyQError("--policy straight takes no --checkpoint, --rule-base, --ranks or --design")
-        robot = args.robot or ROBOT_NAMES[0]
+        robot = args.robot or ROBOTS[0]
         world, _ = robot_settings(robot)
         return {**report, "robot": robot, **evaluate("straight", args.episodes, args.seed, layout=args.layout,
                                                      obstacles=args.obstacles, world=world).to_dict(outcomes=True)}

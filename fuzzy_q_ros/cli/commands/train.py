@@ -37,11 +37,7 @@ from fuzzy_q_ros.navigation.defaults import (
     DEFAULT_STEPS,
     EVAL_SEED,
     FINAL_EVAL_EPISODES,
-    GROWTH_THRESHOLD,
-    LAYOUTS,
     MAX_MINUTES,
-    OBSTACLES,
-    ROBOT_NAMES,
     RULE_BASES,
     RUN_BAG,
     RUN_CHECKPOINT,
@@ -49,10 +45,11 @@ from fuzzy_q_ros.navigation.defaults import (
     RUN_SUMMARY,
     STABILITY_WINDOW,
     learner_config,
-    robot_settings,
 )
-from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, RECIPES, design_named, full_consequents
+from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, design_named, full_consequents
+from fuzzy_q_ros.navigation.evaluation import robot_settings
 from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.task import LAYOUTS, OBSTACLE_COUNT, ROBOTS
 from sim_node.world_config import ROBOT_PRESETS
 
 if TYPE_CHECKING:
@@ -110,12 +107,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default {MAX_MINUTES:g}; 0 = no limit)")
     parser.add_argument("--seed", type=_non_negative, default=0,
                         help="seed of the world's episode sequence and of the learner's exploration (default 0)")
-    parser.add_argument("--robot", choices=ROBOT_NAMES, default=ROBOT_NAMES[0],
-                        help=f"the robot and its layout (default {ROBOT_NAMES[0]}; diff_drive: a TurtleBot3-Burger-"
+    parser.add_argument("--robot", choices=ROBOTS, default=ROBOTS[0],
+                        help=f"the robot and its layout (default {ROBOTS[0]}; diff_drive: a TurtleBot3-Burger-"
                              "like unicycle in the default layout scaled to it, sim_node.world_config.ROBOT_PRESETS)")
     parser.add_argument("--layout", choices=LAYOUTS, default=LAYOUTS[0], help=f"world layout (default {LAYOUTS[0]})")
-    parser.add_argument("--obstacles", type=_non_negative, default=OBSTACLES,
-                        help=f"obstacles of the random layout (default {OBSTACLES})")
+    parser.add_argument("--obstacles", type=_non_negative, default=OBSTACLE_COUNT,
+                        help=f"obstacles of the random layout (default {OBSTACLE_COUNT})")
     parser.add_argument("--resume", type=Path, metavar="RUN_CHECKPOINT", help="continue training from this checkpoint")
     parser.add_argument("--restarts", type=_non_negative, default=0,
                         help="restart a dead sim_node or learner_node (both, the learner from the last checkpoint) up "
@@ -125,18 +122,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the learner also checkpoints at the first episode end this many seconds after its last "
                              f"checkpoint (default {CHECKPOINT_EVERY_SECONDS:g}; 0 = by episodes only)")
     parser.add_argument("--rule-base", choices=RULE_BASES, default=RULE_BASES[0],
-                        help="learn on the full rule base, in the HOSVD-reduced form at fixed ranks, or "
-                             "rank-adaptively in the reduced form from the first step (reduced_adaptive); the reduced "
-                             "forms take the design's recipe (fuzzy_q_ros.navigation.designs.RECIPES): its ranks and "
-                             "step-size schedule, which keeps no per-rule counts (default full)")
+                        help="learn on the full rule base, in the HOSVD-reduced form at fixed ranks, or in the "
+                             "reduced form from the first step (reduced_adaptive: Q̃ = 0, fixed ranks unless "
+                             "--growth-threshold); every form learns with its recipe on the design "
+                             "(fuzzy_q_ros.navigation.lifecycle.form_recipe: ranks and step sizes; default full)")
     parser.add_argument("--design", choices=DESIGN_NAMES,
                         help="named state design (fuzzy_q_ros.navigation.designs; default: the robot's own); "
                              "dense holds 1.16e10 consequents in full and learns only with reduced_adaptive")
-    parser.add_argument("--growth-threshold", type=_number(float, 0.0), default=GROWTH_THRESHOLD,
+    parser.add_argument("--growth-threshold", type=_number(float, 0.0),
                         help="reduced_adaptive: grow a mode's rank when its accumulated unrepresented update exceeds "
-                             f"this (Q̃ units, > 0; default {GROWTH_THRESHOLD:g})")
-    parser.add_argument("--max-parameters", type=_positive, default=ADAPTIVE_MAX_PARAMETERS,
-                        help="reduced_adaptive: stored-size budget of rank growth (default "
+                             "this (Q̃ units, > 0; default: the recipe's fixed ranks)")
+    parser.add_argument("--max-parameters", type=_positive,
+                        help="reduced_adaptive with --growth-threshold: stored-size budget of rank growth (default "
                              f"{ADAPTIVE_MAX_PARAMETERS:,})")
     parser.add_argument("--live-viewer", action="store_true",
                         help="also serve a rerun web viewer on http://127.0.0.1:9090 during training")
@@ -172,8 +169,12 @@ def check_form(args: argparse.Namespace) -> None:
     if args.design is not None and args.rule_base != "reduced_adaptive":
         refuse_unholdable(full_consequents(design_named(args.design)),
                           f"--design {args.design} --rule-base {args.rule_base}: the full rule base")
-    if args.rule_base == "reduced_adaptive" and not args.growth_threshold > 0:
+    if args.growth_threshold is not None and args.rule_base != "reduced_adaptive":
+        raise FuzzyQError("--growth-threshold: ranks grow only with --rule-base reduced_adaptive")
+    if args.growth_threshold is not None and not args.growth_threshold > 0:
         raise FuzzyQError(f"--growth-threshold must be > 0, got {args.growth_threshold:g}")
+    if args.max_parameters is not None and args.growth_threshold is None:
+        raise FuzzyQError("--max-parameters: a budget of rank growth needs --growth-threshold")
 
 
 def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> dict[str, dict[str, Any]]:
@@ -197,11 +198,10 @@ def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> d
         learner["num_rays"] = world.num_rays
     if args.design is not None:
         learner.update(design_parameters(args.design))
-    if args.rule_base != "full" and args.resume is None:
-        recipe = RECIPES[args.design or DESIGN_NAMES[0]]
-        learner.update(recipe.step_size_parameters(), reduction_ranks=list(recipe.ranks))
-    if args.rule_base == "reduced_adaptive":
-        learner.update(growth_threshold=float(args.growth_threshold), max_parameters=args.max_parameters)
+    if args.growth_threshold is not None:
+        learner["growth_threshold"] = float(args.growth_threshold)
+    if args.max_parameters is not None:
+        learner["max_parameters"] = args.max_parameters
     return {
         "sim_node": {"mode": "lockstep", **preset, "seed": args.seed, "layout": args.layout,
                      "obstacle_count": args.obstacles},
