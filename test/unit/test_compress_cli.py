@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +18,8 @@ from fuzzy_q_ros.navigation.designs import design_named
 from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 from fuzzy_q_ros.reduction.hosvd import hosvd
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
+
+FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
 
 
 @pytest.fixture(scope="module")
@@ -39,13 +41,9 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, FuzzyQLearn
     return path, learner
 
 
-def fuzzy_q(*args: str | Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", *map(str, args)], capture_output=True,
-                          text=True, timeout=120)
-
-
 @pytest.mark.parametrize("extra", [["--ranks", "2,2,2,2,3"], ["--tol", "0.5", "--snnn"], []])
-def test_compress_end_to_end(trained: tuple[Path, FuzzyQLearner], tmp_path: Path, extra: list[str]) -> None:
+def test_compress_end_to_end(trained: tuple[Path, FuzzyQLearner], tmp_path: Path, extra: list[str],
+                             fuzzy_q: FuzzyQ) -> None:
     path, learner = trained
     out = tmp_path / "reduced.npz"
     result = fuzzy_q("compress", "--checkpoint", path, *extra, "--out", out, "--json")
@@ -86,7 +84,7 @@ def test_compress_end_to_end(trained: tuple[Path, FuzzyQLearner], tmp_path: Path
     ],
 )
 def test_bad_input_exits_2_with_a_message(trained: tuple[Path, FuzzyQLearner], tmp_path: Path, args: list[str],
-                                          message: str) -> None:
+                                          message: str, fuzzy_q: FuzzyQ) -> None:
     path, _ = trained
     result = fuzzy_q("compress", "--checkpoint", path, *args, "--out", tmp_path / "x.npz", "--json")
     assert result.returncode == 2
@@ -96,13 +94,13 @@ def test_bad_input_exits_2_with_a_message(trained: tuple[Path, FuzzyQLearner], t
     assert not (tmp_path / "x.npz").exists()
 
 
-def test_a_missing_checkpoint_is_refused(tmp_path: Path) -> None:
+def test_a_missing_checkpoint_is_refused(tmp_path: Path, fuzzy_q: FuzzyQ) -> None:
     result = fuzzy_q("compress", "--checkpoint", tmp_path / "absent.npz", "--out", tmp_path / "x.npz")
     assert result.returncode == 2 and "Traceback" not in result.stderr
 
 
 def test_reduced_and_reduced_learning_checkpoints_are_compressed_from_core_and_bases(
-        trained: tuple[Path, FuzzyQLearner], tmp_path: Path) -> None:
+        trained: tuple[Path, FuzzyQLearner], tmp_path: Path, fuzzy_q: FuzzyQ) -> None:
     path, learner = trained
     full = learner.value_function
     exact = hosvd(full.q)
@@ -127,7 +125,7 @@ def test_reduced_and_reduced_learning_checkpoints_are_compressed_from_core_and_b
     assert beyond.returncode == 2 and "exceed the ranks (3, 3, 3, 3, 4)" in beyond.stderr
 
 
-def test_a_design_too_large_to_hold_is_refused_with_its_size(tmp_path: Path) -> None:
+def test_a_design_too_large_to_hold_is_refused_with_its_size(tmp_path: Path, fuzzy_q: FuzzyQ) -> None:
     dense = design_named("dense")
     scratch = ReducedValueFunction.from_scratch(dense.partitions(), RuspiniPartition(dense.action_angles),
                                                 (2,) * 11)

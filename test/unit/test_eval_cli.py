@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -18,11 +18,8 @@ from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 
 pytestmark = pytest.mark.slow
-
-
-def fuzzy_q(*args: str | Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "eval", *map(str, args)], capture_output=True,
-                          text=True, timeout=120)
+FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
+Report = Callable[..., dict]
 
 
 @pytest.fixture(scope="module")
@@ -33,15 +30,19 @@ def straight_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return save_learner(tmp_path_factory.mktemp("eval") / "straight.npz", learner)
 
 
-def report(*args: str | Path) -> dict:
-    result = fuzzy_q(*args, "--json")
-    assert result.returncode == 0, result.stderr
-    lines = result.stdout.splitlines()
-    assert len(lines) == 1, result.stdout
-    return json.loads(lines[0])
+@pytest.fixture(scope="session")
+def report(fuzzy_q: FuzzyQ) -> Report:
+    """The one JSON object `fuzzy_q eval ARGS --json` prints, once it exited 0."""
+    def run(*args: str | Path) -> dict:
+        result = fuzzy_q("eval", *args, "--json")
+        assert result.returncode == 0, result.stderr
+        lines = result.stdout.splitlines()
+        assert len(lines) == 1, result.stdout
+        return json.loads(lines[0])
+    return run
 
 
-def test_learned_straight_and_reduced_agree_on_the_same_seeds(straight_checkpoint: Path) -> None:
+def test_learned_straight_and_reduced_agree_on_the_same_seeds(straight_checkpoint: Path, report: Report) -> None:
     common = ("--episodes", "30", "--seed", "4242")
     learned = report("--checkpoint", straight_checkpoint, *common)
     baseline = report("--policy", "straight", *common)
@@ -68,16 +69,16 @@ def test_learned_straight_and_reduced_agree_on_the_same_seeds(straight_checkpoin
      (("--policy", "straight", "--episodes", "0"), "episodes"),
      (("--policy", "straight", "--layout", "maze"), "layout")],
 )
-def test_bad_arguments_exit_2_with_a_message(args: tuple[str, ...], message: str) -> None:
-    result = fuzzy_q(*args)
+def test_bad_arguments_exit_2_with_a_message(args: tuple[str, ...], message: str, fuzzy_q: FuzzyQ) -> None:
+    result = fuzzy_q("eval", *args)
     assert result.returncode == 2
     assert message in result.stderr and "Traceback" not in result.stderr
 
 
-def test_ranks_that_do_not_fit_are_refused(straight_checkpoint: Path) -> None:
-    result = fuzzy_q("--checkpoint", straight_checkpoint, "--rule-base", "reduced", "--ranks", "2,2")
+def test_ranks_that_do_not_fit_are_refused(straight_checkpoint: Path, fuzzy_q: FuzzyQ) -> None:
+    result = fuzzy_q("eval", "--checkpoint", straight_checkpoint, "--rule-base", "reduced", "--ranks", "2,2")
     assert result.returncode == 2 and "ranks" in result.stderr and "Traceback" not in result.stderr
-    result = fuzzy_q("--checkpoint", straight_checkpoint, "--ranks", "2,2")
+    result = fuzzy_q("eval", "--checkpoint", straight_checkpoint, "--ranks", "2,2")
     assert result.returncode == 2 and "--ranks applies only" in result.stderr
 
 
@@ -91,19 +92,20 @@ def dense_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_a_reduced_learning_checkpoint_of_the_dense_design_is_evaluated_from_core_and_bases(
-        dense_checkpoint: Path) -> None:
+        dense_checkpoint: Path, report: Report) -> None:
     dense = report("--checkpoint", dense_checkpoint, "--rule-base", "reduced", "--design", "dense", "--episodes", "2")
     assert dense["design"] == "dense" and dense["episodes"] == 2 and dense["ranks"] == [2] * 11
     assert dense["stored_full"] == full_consequents(design_named("dense")) > 10**10
     assert dense["compression"] > 10**6
 
 
-def test_a_design_other_than_the_checkpoints_is_refused(dense_checkpoint: Path, straight_checkpoint: Path) -> None:
-    result = fuzzy_q("--checkpoint", dense_checkpoint, "--rule-base", "reduced", "--design", "default")
+def test_a_design_other_than_the_checkpoints_is_refused(dense_checkpoint: Path, straight_checkpoint: Path,
+                                                        fuzzy_q: FuzzyQ, report: Report) -> None:
+    result = fuzzy_q("eval", "--checkpoint", dense_checkpoint, "--rule-base", "reduced", "--design", "default")
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "was trained with the 'dense' design" in result.stderr
-    result = fuzzy_q("--checkpoint", straight_checkpoint, "--design", "dense")
+    result = fuzzy_q("eval", "--checkpoint", straight_checkpoint, "--design", "dense")
     assert result.returncode == 2 and "are not those of the 'dense' design" in result.stderr
     assert report("--checkpoint", straight_checkpoint, "--design", "default", "--episodes", "1")["design"] is None
-    result = fuzzy_q("--checkpoint", straight_checkpoint, "--design", "sparse")
+    result = fuzzy_q("eval", "--checkpoint", straight_checkpoint, "--design", "sparse")
     assert result.returncode == 2 and "invalid choice" in result.stderr
