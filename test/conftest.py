@@ -23,6 +23,11 @@ from fuzzy_q_ros.orchestration.ros_domain import reserve_domain
 TIERS = ("unit", "ros", "e2e")
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "bench: needs the bench extra (SB3 and CPU torch); `make test` leaves it out, "
+                                       "`make test-extras` runs it")
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Mark each test with the tier of the folder under ``test/`` that holds it; a test outside the tiers is an
     error, so no test escapes ``make test-fast`` and the CI tiers by being misplaced."""
