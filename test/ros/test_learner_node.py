@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import signal
 import subprocess
-import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -17,15 +17,15 @@ rclpy = pytest.importorskip("rclpy", reason="rclpy is not installed: install the
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.task import Future  # noqa: E402
 from sensor_msgs.msg import LaserScan  # noqa: E402
 
 from fuzzy_q_ros.core.checkpoint import load_learner  # noqa: E402
 from msg_tools import conversions as cv  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-CONFIG = Path(__file__).resolve().parents[2] / "config" / "learner_node.yaml"
 PERIOD = 100_000_000
+StartNode = Callable[..., subprocess.Popen[str]]
+Drive = Callable[[object, bool, int], tuple[list, int]]
 ANGLE_MIN, INCREMENT = cv.ring_angles(16)
 
 
@@ -44,36 +44,20 @@ def step(stamp: int, outcome: str, index: int, reward: float = 0.0) -> Diagnosti
                                         outcome == "timeout", stamp))
 
 
-def start_node(*params: str) -> subprocess.Popen:
-    args = [sys.executable, "-m", "fuzzy_q_ros.nodes.learner_node", "--ros-args", "--params-file", str(CONFIG)]
-    for param in params:
-        args += ["-p", param]
-    return subprocess.Popen(args, stderr=subprocess.PIPE, text=True)
-
-
-def test_pairs_by_stamp_counts_bad_input_and_keeps_running(ros_context: object, tmp_path: Path) -> None:
+def test_pairs_by_stamp_counts_bad_input_and_keeps_running(ros_context: object, tmp_path: Path,
+                                                           learner_node_process: StartNode,
+                                                           spin_until: Callable[..., None]) -> None:
     checkpoint = tmp_path / "learner.npz"
-    learner = start_node(f"checkpoint_out:={checkpoint}", "reduce_every_episodes:=1")
+    learner = learner_node_process(f"checkpoint_out:={checkpoint}", "reduce_every_episodes:=1")
     node = rclpy.create_node("learner_feeder", context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
     commands: list[TwistStamped] = []
     episodes: list[cv.EpisodeResult] = []
     counters: dict[str, int] = {}
-    waiting: dict[str, object] = {}
 
-    def until(predicate: object, what: str, timeout: float = 30.0) -> None:
-        future: Future = Future()
-        waiting["predicate"], waiting["future"] = predicate, future
-        if predicate():
-            return
-        executor.spin_until_future_complete(future, timeout_sec=timeout)
-        assert future.done(), f"timed out waiting for {what}; counters {counters}"
-
-    def poll() -> None:
-        future = waiting.get("future")
-        if future is not None and not future.done() and waiting["predicate"]():
-            future.set_result(True)
+    def until(predicate: Callable[[], bool], what: str) -> None:
+        spin_until(executor, predicate, lambda: f"{what}; counters {counters}")
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         counters.update(cv.decode_counters(msg).get("learner_node", {}))
@@ -87,7 +71,6 @@ def test_pairs_by_stamp_counts_bad_input_and_keeps_running(ros_context: object, 
         scans = node.create_publisher(LaserScan, cv.SCAN_TOPIC, cv.STATE_QOS)
         goals = node.create_publisher(LaserScan, cv.GOAL_TOPIC, cv.STATE_QOS)
         steps = node.create_publisher(DiagnosticArray, cv.STEP_TOPIC, cv.STATE_QOS)
-        node.create_timer(0.01, poll)
         until(lambda: all(p.get_subscription_count() for p in (scans, goals, steps)), "the node's subscriptions")
 
         scans.publish(scan(0))
@@ -146,58 +129,16 @@ def test_pairs_by_stamp_counts_bad_input_and_keeps_running(ros_context: object, 
      ("epsilon_start:=1.5", "epsilon_start"), ("reduction_ranks:=[2,2]", "reduction_ranks"),
      ("max_speed:=fast", "max_speed"), ("max_seconds:=-1.0", "max_seconds")],
 )
-def test_bad_parameter_stops_the_node_naming_it(param: str, named: str) -> None:
-    process = start_node(param, "rule_base:=reduced") if named == "reduction_ranks" else start_node(param)
+def test_bad_parameter_stops_the_node_naming_it(param: str, named: str, learner_node_process: StartNode) -> None:
+    process = learner_node_process(param, "rule_base:=reduced") if named == "reduction_ranks" else \
+        learner_node_process(param)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 2, stderr
     assert named in stderr and "Traceback" not in stderr
 
 
-def _sim_messages(world: object, obs: object, stamp: int, status: cv.StepStatus) -> tuple:
-    """The /scan, /goal and /fuzzy_q/step messages sim_node publishes for one observation."""
-    cfg = world.config
-    angle_min, increment = cv.ring_angles(cfg.num_rays)
-    return (cv.encode_scan(obs.scan_ranges, angle_min=angle_min, angle_increment=increment, range_min=0.0,
-                           range_max=cfg.ray_range, stamp_ns=stamp),
-            cv.encode_goal(obs.goal_bearing, obs.goal_distance, range_max=cfg.arena_diagonal, stamp_ns=stamp),
-            cv.encode_step(status))
-
-
-def _drive(node: object, status_first: bool, steps: int) -> tuple[list, int]:
-    """Run the sim's lockstep protocol against an in-process LearnerNode for ``steps`` commands; the step status
-    of each observation is delivered before or after its scan and goal. Returns the commands and how many steps
-    were observed before their status arrived."""
-    from sim_node.world import World, WorldConfig
-
-    world = World(WorldConfig(seed=5))
-    commands: list = []
-    node.send = lambda command, *stamp: commands.append(command)
-    obs = world.reset()
-    status = cv.StepStatus("reset", world.episode, 0, 0.0, False, False, 0)
-    terminal = False
-    early = 0
-    for counter in range(1, steps + 1):
-        scan_msg, goal_msg, step_msg = _sim_messages(world, obs, (counter - 1) * PERIOD, status)
-        for handler, msg in ([(node.on_step, step_msg)] if status_first else []) + [
-                (node.on_scan, scan_msg), (node.on_goal, goal_msg)] + ([] if status_first else [
-                (node.on_step, step_msg)]):
-            handler(msg)
-            early += any(entry.observation is not None for entry in getattr(node, "pending", {}).values())
-        assert len(commands) == counter, "every complete step gets exactly one command"
-        if terminal:
-            obs, status, terminal = world.reset(), cv.StepStatus("reset", world.episode, 0, 0.0, False, False,
-                                                                 counter * PERIOD), False
-            continue
-        obs, reward, terminated, truncated, info = world.step(commands[-1])
-        terminal = terminated or truncated
-        status = cv.StepStatus(info["outcome"], world.episode, info["step"], reward, terminated, truncated,
-                               counter * PERIOD)
-    world.close()
-    return commands, early
-
-
 def test_observing_before_the_status_arrives_learns_exactly_what_in_process_training_learns(
-        ros_context: object) -> None:
+        ros_context: object, lockstep_drive: Drive) -> None:
     from rclpy.parameter import Parameter
 
     from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
@@ -210,7 +151,7 @@ def test_observing_before_the_status_arrives_learns_exactly_what_in_process_trai
     for status_first in (True, False):
         node = LearnerNode(context=ros_context, parameter_overrides=[Parameter("checkpoint_out", value="")])
         try:
-            commands, early = _drive(node, status_first, 400)
+            commands, early = lockstep_drive(node, status_first, 400)
             assert early == (0 if status_first else node.counters["transitions"])
             results.append((commands, node.lifecycle.learner.value_function.q.copy(), node.counters["transitions"]))
         finally:
@@ -247,7 +188,7 @@ def test_observing_before_the_status_arrives_learns_exactly_what_in_process_trai
 
     ZERO = (0.0, 0.0, 0.0)
     recorder = Recorder()
-    recorder_commands, _ = _drive(recorder, False, 400)
+    recorder_commands, _ = lockstep_drive(recorder, False, 400)
     for commands, q, transitions in results:
         assert commands == recorder_commands
         assert transitions == recorder.counters["transitions"] > 300

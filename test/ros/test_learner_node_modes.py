@@ -1,9 +1,11 @@
-"""learner_node's other modes, in process on the sim's lockstep protocol (``_drive`` of test_learner_node.py):
+"""learner_node's other modes, in process on the sim's lockstep protocol (the ``lockstep_drive`` fixture):
 ``mode: eval`` acts greedily on its checkpoint and learns and writes nothing; ``rule_base: reduced`` learns in the
 HOSVD-reduced form and checkpoints it; ``mode: eval`` without a checkpoint stops at start-up naming the parameter."""
 
 from __future__ import annotations
 
+import subprocess
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +13,9 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
 from rclpy.parameter import Parameter  # noqa: E402
-from test_learner_node import _drive, start_node  # noqa: E402
 
-from fuzzy_q_ros.core.checkpoint import load_learner, save_learner  # noqa: E402
-from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner  # noqa: E402
+from fuzzy_q_ros.core.checkpoint import load_learner  # noqa: E402
+from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner  # noqa: E402
 from fuzzy_q_ros.navigation.agent import NavigationAgent  # noqa: E402
 from fuzzy_q_ros.navigation.state import StateDesign  # noqa: E402
 from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction  # noqa: E402
@@ -23,15 +24,7 @@ from msg_tools import conversions as cv  # noqa: E402
 
 STEPS = 300
 ZERO = (0.0, 0.0, 0.0)
-
-
-@pytest.fixture(scope="module")
-def random_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A full rule base with random consequents: its greedy action changes from state to state."""
-    learner = FuzzyQLearner(StateDesign().rule_base(), FQLConfig(seed=2))
-    learner.value_function.q[...] = np.random.default_rng(2).normal(size=learner.value_function.q.shape)
-    learner.global_step, learner.episode = 1234, 56
-    return save_learner(tmp_path_factory.mktemp("modes") / "random.npz", learner)
+Drive = Callable[[object, bool, int], tuple[list, int]]
 
 
 class GreedyAgent:
@@ -59,7 +52,7 @@ class GreedyAgent:
 
 
 def test_eval_mode_acts_greedily_and_learns_and_writes_nothing(random_checkpoint: Path, tmp_path: Path,
-                                                                ros_context: object) -> None:
+                                                                ros_context: object, lockstep_drive: Drive) -> None:
     from fuzzy_q_ros.nodes.learner_node import LearnerNode
 
     written = tmp_path / "never.npz"
@@ -67,12 +60,12 @@ def test_eval_mode_acts_greedily_and_learns_and_writes_nothing(random_checkpoint
         Parameter("mode", value="eval"), Parameter("checkpoint_in", value=str(random_checkpoint)),
         Parameter("checkpoint_out", value=str(written))])
     try:
-        commands, _ = _drive(node, False, STEPS)
+        commands, _ = lockstep_drive(node, False, STEPS)
         transitions = node.counters["transitions"]
         learner = node.agent.learner
     finally:
         node.destroy_node()
-    greedy_commands, _ = _drive(GreedyAgent(load_learner(random_checkpoint)), False, STEPS)
+    greedy_commands, _ = lockstep_drive(GreedyAgent(load_learner(random_checkpoint)), False, STEPS)
     assert commands == greedy_commands
     assert len(set(commands)) > 10, "the random rule base's greedy heading varies with the state"
     saved = load_learner(random_checkpoint)
@@ -82,8 +75,9 @@ def test_eval_mode_acts_greedily_and_learns_and_writes_nothing(random_checkpoint
     assert not written.exists(), "eval mode writes no checkpoint"
 
 
-def test_eval_mode_without_a_checkpoint_stops_at_start_up_naming_it() -> None:
-    process = start_node("mode:=eval", "checkpoint_in:=''")
+def test_eval_mode_without_a_checkpoint_stops_at_start_up_naming_it(
+        learner_node_process: Callable[..., subprocess.Popen[str]]) -> None:
+    process = learner_node_process("mode:=eval", "checkpoint_in:=''")
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 2, stderr
     assert "checkpoint_in must name a checkpoint in eval mode" in stderr
@@ -91,7 +85,7 @@ def test_eval_mode_without_a_checkpoint_stops_at_start_up_naming_it() -> None:
 
 
 def test_reduced_rule_base_learns_in_the_reduced_form(random_checkpoint: Path, tmp_path: Path,
-                                                      ros_context: object) -> None:
+                                                      ros_context: object, lockstep_drive: Drive) -> None:
     from fuzzy_q_ros.nodes.learner_node import LearnerNode
 
     out = tmp_path / "reduced.npz"
@@ -101,7 +95,7 @@ def test_reduced_rule_base_learns_in_the_reduced_form(random_checkpoint: Path, t
         Parameter("checkpoint_out", value=str(out)), Parameter("step_size_schedule", value="constant"),
         Parameter("reduction_ranks", value=ranks)])
     try:
-        _drive(node, False, STEPS)
+        lockstep_drive(node, False, STEPS)
         transitions = node.counters["transitions"]
         assert isinstance(node.agent.learner.value_function, ReducedValueFunction)
     finally:
