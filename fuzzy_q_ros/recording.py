@@ -68,12 +68,13 @@ class TrailPoint(NamedTuple):
 
 
 class Rays(NamedTuple):
-    """A scan to draw from the robot: robot-frame beam ``angles`` (K,) rad, decoded ``ranges`` (K,) m and ``valid``
-    (K,) bool (the beam returned: drawn red)."""
+    """A scan to draw from the robot: robot-frame beam ``angles`` (K,) rad, decoded ``ranges`` (K,) m and
+    ``returned`` (K,) bool (the beam hit something: drawn red; no return and beams that are not measurements are
+    drawn as misses to ``range_max``, ``msg_tools.beams``)."""
 
     angles: np.ndarray
     ranges: np.ndarray
-    valid: np.ndarray
+    returned: np.ndarray
 
 
 class _Episode(NamedTuple):
@@ -363,7 +364,7 @@ class Recording:
             frame.trail.append(np.array([(point.x, point.y) for point in self.trail]))
         if rays is not None:
             frame.rays = list(ray_segments(x, y, yaw, rays.angles, rays.ranges))
-            frame.ray_colors = np.where(rays.valid[:, None], _RGBA["hit"], _RGBA["miss"])
+            frame.ray_colors = np.where(rays.returned[:, None], _RGBA["hit"], _RGBA["miss"])
         if goal is not None:
             dx, dy = goal[0] - x, goal[1] - y
             scale = min(1.0, GOAL_DIRECTION_LENGTH / max(math.hypot(dx, dy), 1e-9))

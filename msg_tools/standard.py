@@ -22,6 +22,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import LaserScan
 
 from fuzzy_q_ros.errors import FuzzyQError
+from msg_tools.beams import read_beams
 
 SCAN_TOPIC = "/scan"
 ODOM_TOPIC = "/odom"
@@ -50,10 +51,12 @@ MAX_COORDINATE = 1e6
 
 
 class ScanArrays(NamedTuple):
-    """A LaserScan as arrays: ``ranges`` (K,) float64 m as sent (±inf, NaN kept), beam i at
-    ``angle_min + i·angle_increment`` rad in ``frame_id``, the limits ``range_min`` / ``range_max`` (m)."""
+    """A LaserScan as arrays, its beams read by the REP 117 rule of :func:`msg_tools.beams.read_beams`: ``ranges``
+    (K,) float64 m, finite, ``measured`` (K,) bool (False for ``NaN`` and finite values outside the limits), beam i
+    at ``angle_min + i·angle_increment`` rad in ``frame_id``, the limits ``range_min`` / ``range_max`` (m)."""
 
     ranges: np.ndarray
+    measured: np.ndarray
     angle_min: float
     angle_increment: float
     range_min: float
@@ -113,8 +116,9 @@ def decode_laser_scan(msg: LaserScan) -> ScanArrays:
     range_min, range_max = float(msg.range_min), float(msg.range_max)
     if not (math.isfinite(range_min) and math.isfinite(range_max) and 0.0 <= range_min < range_max):
         raise FuzzyQError(f"scan limits must satisfy 0 <= range_min < range_max, got {range_min}, {range_max}")
-    return ScanArrays(ranges, angle_min, increment, range_min, range_max, _ns(msg.header.stamp),
-                      msg.header.frame_id)
+    readings = read_beams(ranges, range_min, range_max)
+    return ScanArrays(readings.ranges, readings.measured, angle_min, increment, range_min, range_max,
+                      _ns(msg.header.stamp), msg.header.frame_id)
 
 
 def encode_laser_scan(ranges: ArrayLike, *, angle_min: float, angle_increment: float, range_min: float,

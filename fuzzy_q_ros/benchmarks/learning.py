@@ -6,7 +6,7 @@ Protocol, per seed ``s`` (one process per seed, two at a time):
 * **full**: :func:`fuzzy_q_ros.navigation.training.train` of the default
 :class:`~fuzzy_q_ros.navigation.state.StateDesign` rule base
   (3^8·4·5 state rules × 16 headings, 2.1 M consequents) for ``budget`` steps, hyper-parameters of
-  :func:`~fuzzy_q_ros.navigation.defaults.learner_config` (ε 0.3 → 0.05 over the first half of the budget) but with a
+  :func:`~fuzzy_q_ros.navigation.defaults.learner_config` (ε 0.3 → 0.02 over the first half of the budget) but with a
   constant step size α = 0.2 for all three: learning in the reduced form has no per-rule visit counts, and the
   comparison needs one step-size schedule.
 * **reduced**: the first ``initial`` steps are the full learner's (same run, same episodes); its q is then reduced
@@ -37,7 +37,6 @@ is common to all; ``data.step_us`` per learner and seed, medians in the metrics)
 from __future__ import annotations
 
 import importlib.util
-import math
 import os
 import statistics
 import time
@@ -75,7 +74,6 @@ GROWTH_THRESHOLD = 0.25
 """‖R_n‖_F (Q̃ units) above which the rank-adaptive learner grows mode n (``--quick``: :data:`QUICK_THRESHOLD`)."""
 QUICK_THRESHOLD = 0.05
 """The quick run's 1,000 reduced steps accumulate less residual: a lower threshold so that it grows too."""
-HEADINGS = 16
 FULL = {"budget": 60_000, "initial": 30_000, "eval_episodes": 200, "window": 200, "curve_every": 20,
         "growth_threshold": GROWTH_THRESHOLD}
 QUICK = {"budget": 1_500, "initial": 500, "eval_episodes": 10, "window": 20, "curve_every": 5,
@@ -139,24 +137,13 @@ def fuzzy_runs(seed: int, settings: dict) -> dict:
 
 
 def _discrete_env(seed: int):
-    """``FuzzyQNav-v0`` with its (vx, vy) action wrapped into :data:`HEADINGS` robot-frame headings at full speed."""
-    import gymnasium
-
+    """``FuzzyQNav-v0`` with its (vx, vy) action wrapped into
+    :data:`~fuzzy_q_ros.experiments.peers.HEADINGS` robot-frame headings at full speed."""
+    from fuzzy_q_ros.experiments.peers import RobotHeadings
     from sim_node.env import FuzzyQNavEnv
     from sim_node.world_config import WorldConfig
 
-    angles = -math.pi + 2.0 * math.pi * np.arange(HEADINGS) / HEADINGS
-    table = np.stack([np.cos(angles), np.sin(angles)], axis=1).astype(np.float32)
-
-    class Headings(gymnasium.ActionWrapper):
-        def __init__(self, env: gymnasium.Env) -> None:
-            super().__init__(env)
-            self.action_space = gymnasium.spaces.Discrete(HEADINGS)
-
-        def action(self, action: int) -> np.ndarray:
-            return table[int(action)]
-
-    return Headings(FuzzyQNavEnv(WorldConfig(seed=seed)))
+    return RobotHeadings(FuzzyQNavEnv(WorldConfig(seed=seed)))
 
 
 class _Outcomes:

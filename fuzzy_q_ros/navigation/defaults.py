@@ -29,14 +29,12 @@ DEFAULT_RANKS = (3, 3, 3, 2, 2, 2, 3, 3, 3, 3, 6)
 """Default HOSVD ranks per mode of the default design: sectors 0-2 and 6-7 (towards the goal) at the full 3, the
 rear sectors 3-5 at rank 2, goal distance 3 (its set at 0 m never fires: the goal is reached at 0.3 m), memory 3,
 action 6 (about 20x fewer stored parameters; docs/decisions)."""
-GROWTH_THRESHOLD = 0.25
-"""‖R_n‖_F (Q̃ units) that grows a mode's rank in rank-adaptive reduced learning."""
 RESIDUAL_SKETCH = 32
 """Columns p of the residual sketches of rank-adaptive learning (:mod:`fuzzy_q_ros.reduced_learning.sketch`): O(Σ I_n p)
 per update, where the exact accumulators cost several core-sized products; their norm estimates are within about
 15 % at this width (test/unit/test_residual_sketch.py)."""
 ADAPTIVE_MAX_PARAMETERS = 500_000
-"""The stored-size budget of rank growth of ``fuzzy_q train --rule-base reduced_adaptive`` (4 MB as float64): about
+"""The stored-size budget of rank growth (``max_parameters``, with ``growth_threshold`` > 0; 4 MB as float64): about
 5x what learning from scratch starts with at :data:`DEFAULT_RANKS` (105,363 parameters on either named design), a
 quarter of the default design's full rule base, 2.3·10^4 times fewer than the dense design's."""
 ROLLING_WINDOW = 200
@@ -91,8 +89,8 @@ EVAL_RULE_BASES = RULE_BASES[:2]
 """The rule bases ``fuzzy_q eval`` offers (``fuzzy_q train`` offers every one of :data:`RULE_BASES`)."""
 TRIAL_LEARNERS = ("full", "reduced", "scratch")
 """The fuzzy learners of an experiment trial: the trained rule base, its HOSVD (Method 1) at the trial's ranks, or
-the reduced form learned from Q̃ = 0 by the default design's recipe (§3.2,
-:func:`~fuzzy_q_ros.navigation.designs.scratch_learner`: the full tensor never held)."""
+the reduced form learned from Q̃ = 0 by the default design's recipe (§3.2, ``reduced_adaptive`` from scratch,
+:func:`~fuzzy_q_ros.navigation.lifecycle.form_recipe`: the full tensor never held)."""
 PEERS = ("dqn", "ppo", "td3")
 """Stable-Baselines3 peers on the same task (:mod:`fuzzy_q_ros.experiments.peers`; the ``bench`` extra)."""
 OBSERVATIONS = ("features", "raw")

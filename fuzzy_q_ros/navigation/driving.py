@@ -7,9 +7,10 @@ greedily on a checkpoint and maps the chosen heading to the robot's command, wit
 ``policy_node`` is a thin adapter over it.
 
 * **Beams by angle.** Beam i points at ``angle_min + i·angle_increment + scan_yaw`` in the robot frame (a negative
-  increment is a clockwise scan; ``scan_yaw`` is the yaw of the scan frame in ``base_link``). REP 117 values:
-  ``+inf`` (nothing within ``range_max``) counts as ``range_max``; ``-inf`` (too close to measure) counts as
-  ``range_min``; ``NaN`` and finite values outside ``[range_min, range_max]`` are not measurements and are left out.
+  increment is a clockwise scan; ``scan_yaw`` is the yaw of the scan frame in ``base_link``). The beams come read
+  by the REP 117 rule every decoder shares (``msg_tools.beams``): ``+inf`` (nothing within ``range_max``) counts as
+  ``range_max``; ``-inf`` (too close to measure) counts as ``range_min``; a beam that is not a measurement (``NaN``,
+  a finite value outside ``[range_min, range_max]``) is left out.
 * **Sectors.** Each goal-aligned sector takes the smallest range of the beams within its angles, by the rule of
   the learner's :func:`~fuzzy_q_ros.navigation.state.sector_clearances`. A sector that no measured beam
   covers (a partial field of view, or a scan whose every beam is NaN there) takes ``unseen_clearance`` (default 0 m:
@@ -160,14 +161,13 @@ class Pose2D(NamedTuple):
 
 
 class RangeScan(NamedTuple):
-    """A laser scan as the robot sends it: ``ranges`` (K,) m with the REP 117 values kept (±inf, NaN), beam i at
-    ``angle_min + i·angle_increment`` rad in the scan frame, and the sensor's limits (m)."""
+    """A decoded laser scan: ``ranges`` (K,) finite m, ``measured`` (K,) bool (False where the beam is not a
+    measurement, to be left out), beam i at ``angle_min + i·angle_increment`` rad in the scan frame."""
 
     ranges: np.ndarray
+    measured: np.ndarray
     angle_min: float
     angle_increment: float
-    range_min: float
-    range_max: float
 
 
 class Beams(NamedTuple):
@@ -196,18 +196,13 @@ class Decision(NamedTuple):
 
 
 def measured_beams(scan: RangeScan, scan_yaw: float = 0.0) -> Beams:
-    """The beams of ``scan`` that measure something (REP 117 rules of the module docstring), at robot-frame
-    angles; a scan with non-finite angle fields or limits -> FuzzyQError."""
+    """The measured beams of ``scan`` at robot-frame angles (module docstring); non-finite angle fields ->
+    FuzzyQError."""
     if not (math.isfinite(scan.angle_min) and math.isfinite(scan.angle_increment)):
         raise FuzzyQError(f"scan angles must be finite, got {scan.angle_min}, {scan.angle_increment}")
-    if not (math.isfinite(scan.range_min) and math.isfinite(scan.range_max)
-            and 0.0 <= scan.range_min < scan.range_max):
-        raise FuzzyQError(f"scan limits must satisfy 0 <= range_min < range_max, got {scan.range_min}, "
-                          f"{scan.range_max}")
     ranges = np.asarray(scan.ranges, dtype=np.float64)
     angles = scan.angle_min + scan_yaw + scan.angle_increment * np.arange(ranges.size)
-    ranges = np.where(ranges == math.inf, scan.range_max, np.where(ranges == -math.inf, scan.range_min, ranges))
-    keep = (ranges >= scan.range_min) & (ranges <= scan.range_max)
+    keep = np.asarray(scan.measured, dtype=bool)
     return Beams(ranges[keep], angles[keep])
 
 

@@ -32,11 +32,12 @@ ranks or sets per mode (rank growth, the refine step), the singular values of ev
 and reason) and the decision latency (from the message that completes a step to the published Twist, p50/p99 in µs
 over the last ``latency_window`` steps) go to ``/diagnostics`` at 1 Hz.
 
-Bad input (wrong beam count, NaN ranges, malformed scans, a goal with no beam, malformed or inconsistent step statuses,
-a reward beyond :data:`~sim_node.world_config.REWARD_LIMIT` in magnitude) is rejected with a logged (throttled) reason
-and a counter; the node keeps running. Every message taken is counted once: as ``received <topic>``, and then as
-``rejected <topic>: <reason>``, ``stale``, ``repeated`` (the last processed step again: the sim publishes an
-observation again when its command has not come; the command is then sent again, counted ``commands resent``),
+Bad input (wrong beam count, a beam that is not a measurement: NaN or outside the scan's limits, malformed scans, a
+goal with no beam, malformed or inconsistent step statuses, a reward beyond :data:`~fuzzy_q_ros.task.REWARD_LIMIT`
+in magnitude) is rejected with a logged (throttled) reason and a counter; the node keeps running. Every message
+taken is counted once: as ``received <topic>``, and then as ``rejected <topic>: <reason>``, ``stale``, ``repeated``
+(the last processed step again: the sim publishes an observation again when its command has not come; the command
+is then sent again, counted ``commands resent``),
 ``future``, ``duplicate``, ``window full`` (a new stamp further ahead than
 every pending one when ``pairing_window`` steps are pending) or ``filed``. A parameter of the wrong type or value, or an
 undeclared one, stops the node at start-up with a message naming it (exit status 2).

@@ -207,7 +207,7 @@ class MonitorNode(Node):
     def log_robot(self, pose: cv.Pose2D, scan: cv.Scan | None) -> None:
         """Draw the robot at ``pose`` with the rays of the scan of the same stamp (if one is at hand)."""
         self.pending = None
-        rays = None if scan is None else Rays(scan.angles, scan.ranges, scan.valid)
+        rays = None if scan is None else Rays(scan.angles, scan.ranges, scan.returned)
         self.recording.log_robot(pose.stamp_ns, x=pose.x, y=pose.y, yaw=pose.yaw, rays=rays,
                                  goal=self.goal_at(pose.stamp_ns))
         self.logged["robot_frames"] += 1

@@ -111,7 +111,7 @@ class PolicyNode(Node):
             self.reject(st.SCAN_TOPIC, "malformed", error)
             return
         self.counters["scans"] += 1
-        self.scan = RangeScan(scan.ranges, scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max)
+        self.scan = RangeScan(scan.ranges, scan.measured, scan.angle_min, scan.angle_increment)
         self.scan_time, self.scan_received = self.now(), received
         if self.settings.trigger == "scan":
             self.control(decide=True)

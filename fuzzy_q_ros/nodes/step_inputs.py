@@ -56,11 +56,17 @@ def decode_status(msg: DiagnosticArray | bytes) -> cv.StepStatus:
 
 
 def decode_scan(msg: LaserScan | bytes, beams: int) -> cv.Scan:
-    """A ``/scan`` of ``beams`` beams with no NaN range (``wrong length``, ``non-finite``)."""
+    """A ``/scan`` of ``beams`` beams, each a measurement (``wrong length``, ``not a measurement``).
+
+    The beams are read by the REP 117 rule every decoder shares (:func:`msg_tools.beams.read_beams`). Refusing a
+    scan with a beam that is not a measurement (``NaN``, a finite value outside the limits) is a check of the message,
+    not a second beam rule: the lockstep simulator measures every beam, so such a scan is not the one its world
+    saw, and the state of the step cannot be built without guessing that beam; the step is counted and skipped."""
     fields = cv.scan_fields(msg)
     if fields.ranges.size != beams:
         raise UnusableMessageError("wrong length", f"{fields.ranges.size} beams, expected {beams}")
     scan = cv.decode_scan(fields)
-    if np.isnan(fields.ranges).any():
-        raise UnusableMessageError("non-finite", "NaN ranges")
+    if not scan.measured.all():
+        raise UnusableMessageError("not a measurement", f"beams {np.flatnonzero(~scan.measured).tolist()} are NaN "
+                                                        "or outside the scan's limits")
     return scan

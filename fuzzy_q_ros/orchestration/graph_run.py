@@ -117,6 +117,8 @@ class RunRecord:
     """The recording files of the monitor's incarnations, in order."""
     ignored: Counter[str] = field(default_factory=Counter)
     """Messages this process did not use, by reason (foreign statuses, malformed reports)."""
+    domain_id: int | None = None
+    """The ROS_DOMAIN_ID the graph runs on (None until it is reserved)."""
 
     def on_episode(self, result: Any, now: float) -> None:
         self.episodes.append({
@@ -335,15 +337,18 @@ class Supervisor:
 
 def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
               progress: Callable[[RunRecord], None] | None = None, *, pin: bool = True, restarts: int = 0,
-              record: RunRecord | None = None, bag: Path | None = None) -> tuple[RunRecord, float]:
+              record: RunRecord | None = None, bag: Path | None = None, domain: int | None = None,
+              on_start: Callable[[RunRecord], None] | None = None) -> tuple[RunRecord, float]:
     """Run the graph until the learner reports its budget and the counters settle; returns the record and the
     wall time (s). ``pin``: the node processes are placed by
     :func:`fuzzy_q_ros.orchestration.launcher.lockstep_placement`
     (sim and learner on one CPU, all under SCHED_BATCH: :class:`fuzzy_q_ros.orchestration.launcher.Graph`), else by
     the OS. ``restarts``: how many times a dead sim or learner may be restarted (:class:`Supervisor`; the monitor is
     always restarted). ``record``: filled in as the run goes (pass one to keep what was seen when this raises).
-    ``bag``: record the run's topics into this new bag directory (module docstring). A node that dies beyond that, or
-    a graph that makes no progress for :data:`STALL_TIMEOUT_S`, raises."""
+    ``bag``: record the run's topics into this new bag directory (module docstring). ``domain``: run on this
+    ROS_DOMAIN_ID (refused when another run holds it), else a free one; ``record.domain_id`` is set and ``on_start``
+    called with the record before any node starts. A node that dies beyond that, or a graph that makes no progress
+    for :data:`STALL_TIMEOUT_S`, raises."""
     recorders = [BAG_RECORDER] if bag is not None else []
     parameters = _learner_waits_for_readers(parameters, len(recorders))
     specs = [NodeSpec.of(name, **overrides) for name, overrides in parameters.items()]
@@ -352,7 +357,10 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
     record = record if record is not None else RunRecord()
     record.placement = lockstep_placement([*parameters, *recorders]) if pin else {}
     names = frozenset([*parameters, *recorders])
-    with private_node("fuzzy_q_train") as (lease, node, executor):
+    with private_node("fuzzy_q_train", domain) as (lease, node, executor):
+        record.domain_id = lease.domain_id
+        if on_start is not None:
+            on_start(record)
         began = time.monotonic()
 
         def on_episode(msg: DiagnosticArray) -> None:

@@ -16,8 +16,11 @@ from fuzzy_q_ros.orchestration.ros_domain import DomainLease, reserve_domain
 
 
 @contextlib.contextmanager
-def private_node(name: str) -> Iterator[tuple[DomainLease, Node, SingleThreadedExecutor]]:
-    """Reserve a private domain, open a fresh rclpy context on it and yield (lease, node, executor).
+def private_node(name: str,
+                 domain: int | None = None) -> Iterator[tuple[DomainLease, Node, SingleThreadedExecutor]]:
+    """Reserve a private domain (``domain``, else a free one:
+    :func:`~fuzzy_q_ros.orchestration.ros_domain.reserve_domain`), open a fresh rclpy context on it and yield
+    (lease, node, executor).
 
     Child processes join the same domain with ``lease.env()``. The graph's Fast DDS profile
     (:func:`fuzzy_q_ros.orchestration.launcher.middleware_env`) is put in ``os.environ`` first, so that a process
@@ -29,7 +32,7 @@ def private_node(name: str) -> Iterator[tuple[DomainLease, Node, SingleThreadedE
     shut down and the domain is released, whatever happened inside the block.
     """
     os.environ.update(middleware_env())
-    lease = reserve_domain()
+    lease = reserve_domain(domain=domain)
     context = rclpy.context.Context()
     try:
         umask = os.umask(NODE_UMASK)

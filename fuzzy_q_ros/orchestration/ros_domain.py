@@ -38,18 +38,37 @@ class DomainLease:
             self._fd = -1
 
 
-def reserve_domain(first: int = FIRST_DOMAIN, last: int = LAST_DOMAIN) -> DomainLease:
-    """Lock a free domain id of ``[first, last]``, trying them in a random order; raise :class:`FuzzyQError` when
-    all are taken."""
-    directory = Path(tempfile.gettempdir())
+def reserve_domain(first: int = FIRST_DOMAIN, last: int = LAST_DOMAIN, domain: int | None = None) -> DomainLease:
+    """Lock a free domain id of ``[first, last]``, trying them in a random order, or exactly ``domain`` (any id of
+    ``[0, LAST_DOMAIN]``); raise :class:`FuzzyQError` when all are taken, or when ``domain`` is held or out of range."""
+    if domain is not None:
+        if not 0 <= domain <= LAST_DOMAIN:
+            raise FuzzyQError(f"ROS_DOMAIN_ID {domain} is outside 0..{LAST_DOMAIN}, the ids whose DDS ports every "
+                              "platform maps")
+        lease = _lock(domain)
+        if lease is None:
+            raise FuzzyQError(f"ROS_DOMAIN_ID {domain} is held by another fuzzy_q_ros run on this host (its lock "
+                              f"{_lock_path(domain)}); pick another or leave the choice to fuzzy_q")
+        return lease
     candidates = list(range(first, last + 1))
     random.SystemRandom().shuffle(candidates)
     for domain_id in candidates:
-        fd = os.open(directory / f"fuzzy_q_ros_domain_{domain_id}.lock", os.O_CREAT | os.O_RDWR, 0o600)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue
-        return DomainLease(domain_id, fd)
+        lease = _lock(domain_id)
+        if lease is not None:
+            return lease
     raise FuzzyQError(f"every ROS_DOMAIN_ID from {first} to {last} is held by another fuzzy_q_ros run on this host")
+
+
+def _lock_path(domain_id: int) -> Path:
+    return Path(tempfile.gettempdir()) / f"fuzzy_q_ros_domain_{domain_id}.lock"
+
+
+def _lock(domain_id: int) -> DomainLease | None:
+    """The lease of ``domain_id`` if no other process holds its lock, else None."""
+    fd = os.open(_lock_path(domain_id), os.O_CREAT | os.O_RDWR, 0o600)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        return None
+    return DomainLease(domain_id, fd)

@@ -1,12 +1,11 @@
 """``/scan`` and ``/goal``: the ring of range readings and the goal, both as ``sensor_msgs/LaserScan``.
 
-Decoded LaserScan (REP 117): a beam whose range is finite and within ``[range_min, range_max]`` is a *return*, and
-so is ``-inf`` (too close to measure), decoded as ``range_min``. Every other value (``+inf``: nothing within
-``range_max``; ``NaN``: erroneous; a finite value outside the limits) is *no return*: its decoded range is
-``range_max`` and its ``valid`` flag is False. So ``Scan.ranges`` is always finite, in ``[range_min, range_max]``,
-and the mask says which beams saw something (the rules of the driving policy, ``fuzzy_q_ros.navigation.driving``,
-whose ``NaN`` and out-of-limit beams a ring of fixed beams cannot leave out). The goal is a one-beam LaserScan: its
-angle is the bearing, its range the distance.
+Decoded LaserScan: its beams are read by the one REP 117 rule of :func:`msg_tools.beams.read_beams` (``+inf``: no
+return, read as ``range_max``; ``-inf``: too close, read as ``range_min``; ``NaN`` and finite values outside the
+limits: not measurements, never read as a distance), which the learner, the driving policy and the recording all
+decode with. So ``Scan.ranges`` is always finite, in ``[range_min, range_max]``; ``returned`` says which beams saw
+something and ``measured`` which are measurements at all. The goal is a one-beam LaserScan: its angle is the
+bearing, its range the distance.
 """
 
 from __future__ import annotations
@@ -23,6 +22,7 @@ from sensor_msgs.msg import LaserScan
 
 from fuzzy_q_ros.errors import FuzzyQError
 from msg_tools import cdr
+from msg_tools.beams import read_beams
 from msg_tools.conversions.stamps import parts_to_ns, stamp_parts
 from msg_tools.conversions.topics import ROBOT_FRAME
 
@@ -33,12 +33,15 @@ _NO_INTENSITIES = np.zeros(0, dtype=np.float32)
 class Scan(NamedTuple):
     """A decoded LaserScan (REP 117 rules in the module docstring).
 
-    ``ranges`` (K,) float64 m, finite, in ``[range_min, range_max]`` (no return -> ``range_max``); ``valid`` (K,)
-    bool, True where the beam returned; beam i points at ``angle_min + i * angle_increment`` (rad, robot frame).
+    ``ranges`` (K,) float64 m, finite, in ``[range_min, range_max]`` (no return -> ``range_max``); ``returned``
+    (K,) bool, True where the beam hit something; ``measured`` (K,) bool, False where the value is not a measurement
+    (``NaN``, a finite value outside the limits); beam i points at ``angle_min + i * angle_increment`` (rad, robot
+    frame).
     """
 
     ranges: np.ndarray
-    valid: np.ndarray
+    returned: np.ndarray
+    measured: np.ndarray
     angle_min: float
     angle_increment: float
     range_min: float
@@ -147,12 +150,9 @@ def decode_scan(msg: LaserScan | bytes | cdr.ScanFields, expected_beams: int | N
     range_min, range_max = fields.range_min, fields.range_max
     if not (math.isfinite(range_min) and math.isfinite(range_max) and 0.0 <= range_min < range_max):
         raise FuzzyQError(f"scan limits must satisfy 0 <= range_min < range_max (finite), got {range_min}, {range_max}")
-    values = raw.astype(np.float64)
-    near = values == -math.inf
-    valid = ((values >= range_min) & (values <= range_max)) | near
-    ranges = np.where(near, range_min, np.where(valid, values, range_max))
+    readings = read_beams(raw, range_min, range_max)
     scan_time = float(fields.scan_time)
-    return Scan(ranges, valid, angle_min, increment, range_min, range_max,
+    return Scan(*readings, angle_min, increment, range_min, range_max,
                 parts_to_ns(fields.stamp_sec, fields.stamp_nanosec), scan_time if math.isfinite(scan_time) else 0.0)
 
 

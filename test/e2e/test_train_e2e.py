@@ -17,6 +17,7 @@ import pytest
 pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
 
 from fuzzy_q_ros.core.checkpoint import load_learner
+from fuzzy_q_ros.orchestration.ros_domain import reserve_domain
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 EPISODES = 6
@@ -114,6 +115,9 @@ def test_max_minutes_stops_at_the_first_episode_end_after_the_wall_time(tmp_path
     assert learner["budget_reached"] == 1
     assert summary["transitions_match"] is True
     assert 0 < summary["totals"]["steps"] < asked, "the wall-clock budget, not the step budget, ended the run"
+    assert summary["stopped_by"] == "max_minutes"
+    assert summary["budget"] == {"unit": "steps", "asked": asked, "done": summary["totals"]["steps"],
+                                 "max_minutes": seconds / 60}
     assert summary["totals"]["steps"] == learner["global_step"] == curve[-1]["global_step"]
     assert curve[-1]["wall_time_s"] >= seconds, "the run ended no earlier than its wall-clock budget"
     assert load_learner(tmp_path / "checkpoint.npz").global_step == summary["totals"]["steps"]
@@ -139,3 +143,33 @@ def test_resume_continues_from_the_checkpoint_s_global_step(run: tuple[Path, dic
     assert learner.global_step == start + steps
     assert learner.episode == resumed_from.episode + 2
     assert not np.array_equal(learner.value_function.q, resumed_from.value_function.q), "the resumed run learned"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(RUN_TIMEOUT_S + 60)
+def test_the_run_says_its_domain_and_takes_one_given(tmp_path: Path) -> None:
+    lease = reserve_domain()
+    domain = lease.domain_id
+    lease.release()
+    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(tmp_path), "--episodes", "2",
+                           "--domain", str(domain), "--eval-episodes", "0"],
+                          capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert f"ROS_DOMAIN_ID {domain} " in done.stderr and f"ROS_DOMAIN_ID={domain} fuzzy_q topic list" in done.stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["domain_id"] == domain and summary["inspect"] == f"ROS_DOMAIN_ID={domain} fuzzy_q topic list"
+    assert summary["stopped_by"] == "episodes" and summary["budget"]["done"] == 2
+    assert "stopped by --max-minutes" not in done.stdout
+
+
+def test_a_domain_another_run_holds_is_refused_with_the_reason(tmp_path: Path) -> None:
+    lease = reserve_domain()
+    try:
+        done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(tmp_path), "--episodes",
+                               "1", "--domain", str(lease.domain_id)], capture_output=True, text=True, timeout=120)
+    finally:
+        lease.release()
+    assert done.returncode == 2
+    assert f"ROS_DOMAIN_ID {lease.domain_id} is held by another fuzzy_q_ros run" in done.stderr
+    assert "Traceback" not in done.stderr
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "failed"

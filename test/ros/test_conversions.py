@@ -48,16 +48,19 @@ finite_ranges = arrays(np.float32, st.integers(1, 64), elements=st.floats(0.0, 4
 def test_scan_round_trip_over_the_wire_is_exact(ranges: np.ndarray, stamp_ns: int) -> None:
     scan = cv.decode_scan(wire(ring_scan(ranges, stamp_ns=stamp_ns)), expected_beams=ranges.size)
     np.testing.assert_array_equal(scan.ranges, ranges.astype(np.float64))
-    assert scan.valid.all()
+    assert scan.returned.all() and scan.measured.all()
     assert scan.stamp_ns == stamp_ns
     assert scan.angles[0] == pytest.approx(-math.pi)
     assert scan.angles[-1] == pytest.approx(math.pi - 2 * math.pi / ranges.size, abs=1e-5)
 
 
 def test_scan_no_return_rules_of_rep_117() -> None:
+    """+inf: no return (a measurement, read as range_max); -inf: a return at range_min; NaN and finite values
+    outside the limits: not measurements."""
     raw = [1.0, math.inf, -math.inf, math.nan, 0.05, 4.5, 0.1, 4.0]
     scan = cv.decode_scan(wire(ring_scan(raw, range_min=0.1, range_max=4.0)))
-    np.testing.assert_array_equal(scan.valid, [True, False, True, False, False, False, True, True])
+    np.testing.assert_array_equal(scan.returned, [True, False, True, False, False, False, True, True])
+    np.testing.assert_array_equal(scan.measured, [True, True, True, False, False, False, True, True])
     np.testing.assert_array_equal(scan.ranges, [1.0, 4.0, np.float32(0.1), 4.0, 4.0, 4.0, np.float32(0.1), 4.0])
     assert np.all(np.isfinite(scan.ranges))
 

@@ -150,7 +150,7 @@ def plausible(draw: st.DrawFn, topic: str) -> Build:
     step the learner expects or anywhere: forgeries that pass every decoder."""
     stamp = draw(stamps())
     if topic == cv.SCAN_TOPIC:
-        ranges = draw(arrays(np.float64, 16, elements=st.floats(0.0, 5.0) | st.just(math.inf)))
+        ranges = draw(arrays(np.float64, 16, elements=st.floats(0.0, 4.0) | st.just(math.inf)))
         angle_min, increment = cv.ring_angles(16)
         return lambda base: cdr.laser_scan(cv.ring_scan_fields(
             ranges, angle_min=angle_min, angle_increment=increment, range_min=0.0, range_max=4.0, stamp_ns=0,

@@ -106,7 +106,7 @@ def test_pairs_by_stamp_counts_bad_input_and_keeps_running(ros_context: object, 
               "the counters on /diagnostics")
         assert counters["stale"] == 1
         assert counters["rejected /scan: wrong length"] == 1
-        assert counters["rejected /scan: non-finite"] == 1
+        assert counters["rejected /scan: not a measurement"] == 1
         assert counters["resynchronised (step gap)"] == 1
         assert counters["transitions"] == 2
         assert counters["reductions"] == 1

@@ -241,7 +241,7 @@ def test_any_lidar_drives_the_policy(random_checkpoint: Path, random_diff_drive_
                                        range_max=3.5, stamp_ns=index)
             robot.scan_pub.publish(msg)
             robot.until(lambda i=index: len(robot.commands) > i, "a command")
-            expected = reference.decide(RangeScan(*st.decode_laser_scan(msg)[:5]), pose)
+            expected = reference.decide(RangeScan(*st.decode_laser_scan(msg)[:4]), pose)
             stamp, command = robot.commands[-1]
             assert command == pytest.approx(expected.command, abs=1e-12)
             assert (stamp >= 0) == stamped

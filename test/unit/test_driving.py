@@ -33,14 +33,22 @@ from fuzzy_q_ros.navigation.driving import (
     split_parameters,
 )
 from fuzzy_q_ros.navigation.state import StateBuilder, StateDesign, sector_clearances
+from msg_tools.beams import read_beams
 from sim_node.world import World, WorldConfig
 
 RADIUS = 0.2
 
 
+def sent(ranges: np.ndarray, angle_min: float, angle_increment: float, range_min: float,
+         range_max: float) -> RangeScan:
+    """The scan of (K,) ``ranges`` as the robot sends them (REP 117 values kept), decoded as the policy node does."""
+    readings = read_beams(ranges, range_min, range_max)
+    return RangeScan(readings.ranges, readings.measured, angle_min, angle_increment)
+
+
 def ring(ranges: np.ndarray, range_max: float = 4.0) -> RangeScan:
     """The simulator's ring scan: K beams from -π every 2π/K."""
-    return RangeScan(np.asarray(ranges, dtype=float), -math.pi, 2 * math.pi / len(ranges), 0.0, range_max)
+    return sent(np.asarray(ranges, dtype=float), -math.pi, 2 * math.pi / len(ranges), 0.0, range_max)
 
 
 def random_learner(seed: int = 2) -> FuzzyQLearner:
@@ -84,15 +92,16 @@ def test_sectors_by_angle_not_index(beams: int, bearing: float, start: float) ->
     increment), or with the scan frame turned by ``scan_yaw``, gives the same sector values where the beams are
     the same; a denser scan that holds every beam of a sparser one sees at least as close."""
     increment = 2 * math.pi / beams
-    ccw = RangeScan(room(start + increment * np.arange(beams)), start, increment, 0.05, 8.0)
+    raw = room(start + increment * np.arange(beams))
+    ccw = sent(raw, start, increment, 0.05, 8.0)
     end = start + increment * (beams - 1)
-    cw = RangeScan(ccw.ranges[::-1].copy(), end, -increment, 0.05, 8.0)
-    turned = RangeScan(ccw.ranges, start - 0.7, increment, 0.05, 8.0)
+    cw = sent(raw[::-1].copy(), end, -increment, 0.05, 8.0)
+    turned = sent(raw, start - 0.7, increment, 0.05, 8.0)
     values = sector_state(measured_beams(ccw), bearing, 8, RADIUS, 0.0)
     assert np.allclose(sector_state(measured_beams(cw), bearing, 8, RADIUS, 0.0), values, atol=1e-9)
     assert np.allclose(sector_state(measured_beams(turned, scan_yaw=0.7), bearing, 8, RADIUS, 0.0), values,
                        atol=1e-9)
-    denser = RangeScan(room(start + increment / 2 * np.arange(2 * beams)), start, increment / 2, 0.05, 8.0)
+    denser = sent(room(start + increment / 2 * np.arange(2 * beams)), start, increment / 2, 0.05, 8.0)
     assert np.all(sector_state(measured_beams(denser), bearing, 8, RADIUS, 0.0) <= values + 1e-12)
     assert np.all(values < 2.2), "every sector of the room sees a wall"
 
@@ -104,9 +113,9 @@ def test_a_partial_field_of_view_leaves_the_unseen_sectors_at_unseen_clearance()
     angles = -math.pi + 2 * math.pi * np.arange(full) / full
     ranges = room(angles)
     front = np.abs(angles) <= 3 * math.pi / 4
-    partial = RangeScan(ranges[front], float(angles[front][0]), 2 * math.pi / full, 0.05, 8.0)
+    partial = sent(ranges[front], float(angles[front][0]), 2 * math.pi / full, 0.05, 8.0)
     seen = sector_state(measured_beams(partial), 0.0, 8, RADIUS, 0.5)
-    whole = sector_state(measured_beams(RangeScan(ranges, -math.pi, 2 * math.pi / full, 0.05, 8.0)), 0.0, 8,
+    whole = sector_state(measured_beams(sent(ranges, -math.pi, 2 * math.pi / full, 0.05, 8.0)), 0.0, 8,
                          RADIUS, 0.5)
     assert seen[4] == 0.5, "the sector straight behind has no beam"
     for j in (0, 1, 7):
@@ -117,7 +126,7 @@ def test_a_partial_field_of_view_leaves_the_unseen_sectors_at_unseen_clearance()
 def test_rep_117_values() -> None:
     """+inf: nothing within range_max (free); -inf: too close (range_min); NaN and finite values outside the
     limits: not measurements (left out; a sector of only those is unseen)."""
-    scan = RangeScan(np.array([math.inf, -math.inf, math.nan, 0.01, 9.0, 1.0, 2.0, 3.0]), -math.pi, math.pi / 4,
+    scan = sent(np.array([math.inf, -math.inf, math.nan, 0.01, 9.0, 1.0, 2.0, 3.0]), -math.pi, math.pi / 4,
                      0.05, 3.5)
     beams = measured_beams(scan)
     assert beams.ranges.tolist() == [3.5, 0.05, 1.0, 2.0, 3.0]
@@ -125,12 +134,10 @@ def test_rep_117_values() -> None:
                                                    3 * math.pi / 4])
     values = sector_state(beams, -math.pi, 8, RADIUS, 0.7)
     assert values.tolist() == pytest.approx([3.3, 0.0, 0.7, 0.7, 0.7, 0.8, 1.8, 2.8])
-    assert sector_state(measured_beams(RangeScan(np.full(5, math.nan), 0.0, 0.1, 0.0, 1.0)), 0.0, 8, RADIUS,
+    assert sector_state(measured_beams(sent(np.full(5, math.nan), 0.0, 0.1, 0.0, 1.0)), 0.0, 8, RADIUS,
                         0.7).tolist() == [0.7] * 8
-    with pytest.raises(FuzzyQError, match="limits"):
-        measured_beams(RangeScan(np.ones(3), 0.0, 0.1, 2.0, 1.0))
     with pytest.raises(FuzzyQError, match="finite"):
-        measured_beams(RangeScan(np.ones(3), math.nan, 0.1, 0.0, 1.0))
+        measured_beams(sent(np.ones(3), math.nan, 0.1, 0.0, 1.0))
 
 
 @settings(max_examples=100, deadline=None)
@@ -254,7 +261,7 @@ def test_same_commands_as_the_lockstep_agent_on_the_simulators_observations() ->
             policy.set_goal(*world.goal)
             expected = agent.start(obs.ranges, obs.angles, obs.goal_bearing, obs.goal_distance)
             for _ in range(60):
-                scan = RangeScan(obs.scan_ranges.astype(np.float32).astype(float), -math.pi,
+                scan = sent(obs.scan_ranges.astype(np.float32).astype(float), -math.pi,
                                  2 * math.pi / config.num_rays, 0.0, config.ray_range)
                 decision = policy.decide(scan, Pose2D(*obs.pose))
                 assert decision.action == agent.action
@@ -301,7 +308,7 @@ def test_diff_drive_same_commands_as_the_lockstep_agent_on_the_simulators_observ
             expected = agent.start(decoded, obs.angles, obs.goal_bearing, obs.goal_distance)
             for _ in range(80):
                 wire = obs.scan_ranges.astype(np.float32).astype(float)
-                decision = policy.decide(RangeScan(wire, -math.pi, 2 * math.pi / config.num_rays, range_min,
+                decision = policy.decide(sent(wire, -math.pi, 2 * math.pi / config.num_rays, range_min,
                                                    range_max), Pose2D(*obs.pose))
                 assert decision.action == agent.action
                 assert decision.command == pytest.approx(expected, abs=1e-12)
@@ -341,5 +348,5 @@ def test_a_reduced_checkpoint_drives_as_the_lockstep_agent_on_it(tmp_path: Path)
             obs = world.reset(seed)
             policy.set_goal(*world.goal)
             expected = agent.start(obs.ranges, obs.angles, obs.goal_bearing, obs.goal_distance)
-            scan = RangeScan(obs.scan_ranges, -math.pi, 2 * math.pi / config.num_rays, 0.0, config.ray_range)
+            scan = sent(obs.scan_ranges, -math.pi, 2 * math.pi / config.num_rays, 0.0, config.ray_range)
             assert policy.decide(scan, Pose2D(*obs.pose)).command == pytest.approx(expected, abs=1e-12)

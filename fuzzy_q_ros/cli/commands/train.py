@@ -49,6 +49,7 @@ from fuzzy_q_ros.navigation.defaults import (
 from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, design_named, full_consequents
 from fuzzy_q_ros.navigation.evaluation import robot_settings
 from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.orchestration.ros_domain import LAST_DOMAIN
 from fuzzy_q_ros.task import LAYOUTS, OBSTACLE_COUNT, ROBOTS
 from sim_node.world_config import ROBOT_PRESETS
 
@@ -150,6 +151,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bag", action="store_true",
                         help="also record the run's topics into DIR/bag, a rosbag2 bag with MCAP storage (a recorder "
                              "process off the lockstep pair's CPU takes the messages serialized)")
+    parser.add_argument("--domain", type=_number(int, 0), metavar="N",
+                        help=f"run the graph on ROS_DOMAIN_ID N (0..{LAST_DOMAIN}; refused when another fuzzy_q run "
+                             "holds it; default: a free one, printed at start and kept in summary.json)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
 
 
@@ -250,6 +254,8 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
     missing = record.episodes_learned() - len(curve) if learner else 0
     training_s = (curve[-1]["wall_time_s"] - curve[0]["wall_time_s"]) if len(curve) > 1 else math.nan
     training_steps = (curve[-1]["global_step"] - curve[0]["global_step"]) if len(curve) > 1 else 0
+    steps_done = learner.get("global_step", record.segment_start.global_step) - record.start.global_step
+    unit, done = ("steps", steps_done) if steps else ("episodes", len(curve))
     summary: dict[str, Any] = {
         "status": record.status,
         "error": record.error,
@@ -262,11 +268,14 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
         },
         "seeds": {"train": args.seed, "eval_first": EVAL_SEED, "eval_episodes": args.eval_episodes},
         "totals": {
-            "episodes": len(curve), "steps": learner.get("global_step", record.segment_start.global_step)
-            - record.start.global_step, **totals,
+            "episodes": len(curve), "steps": steps_done, **totals,
             "success_rate": totals["goal"] / len(curve) if curve else 0.0,
             "final_global_step": learner.get("global_step", 0),
         },
+        "stopped_by": stopped_by(record.status, record.error, steps or args.episodes, done, unit),
+        "budget": {"unit": unit, "asked": steps or args.episodes, "done": done, "max_minutes": args.max_minutes},
+        "domain_id": record.domain_id,
+        "inspect": inspect_line(record.domain_id) if record.domain_id is not None else None,
         "restarts": record.events,
         "segments": record.segment + 1,
         "wall_time_s": seconds,
@@ -349,7 +358,7 @@ def run(args: argparse.Namespace) -> int:
                       file=sys.stderr)
             try:
                 run_graph(out, parameters, progress, pin=not args.no_pin, restarts=args.restarts, record=record,
-                          bag=bag)
+                          bag=bag, domain=args.domain, on_start=_announce_domain)
                 record.status = "complete"
             except Stopped as stopped:
                 record.status, record.error = SIGNAL_STATUS[stopped.signum], str(stopped)
@@ -377,8 +386,30 @@ def run(args: argparse.Namespace) -> int:
     if failure is not None:
         raise failure
     if record.status != "complete":
-        print(f"fuzzy_q train: {record.status} ({record.error}); wrote {out / RUN_SUMMARY}", file=sys.stderr)
+        budget = summary["budget"]
+        print(f"fuzzy_q train: {record.status} ({record.error}) after {budget['done']:,} of "
+              f"{budget['asked']:,} {budget['unit']}; wrote {out / RUN_SUMMARY}", file=sys.stderr)
     return EXIT_CODES[record.status]
+
+
+def inspect_line(domain_id: int) -> str:
+    """The command that lists the topics of a graph on ``domain_id``."""
+    return f"ROS_DOMAIN_ID={domain_id} fuzzy_q topic list"
+
+
+def _announce_domain(record: RunRecord) -> None:
+    print(f"fuzzy_q train: the graph runs on ROS_DOMAIN_ID {record.domain_id} (loopback only); inspect it with "
+          f"`{inspect_line(record.domain_id)}`", file=sys.stderr, flush=True)
+
+
+def stopped_by(status: str, error: str | None, asked: int | None, done: int, unit: str) -> str:
+    """What ended the training: its budget (``steps`` or ``episodes``), ``max_minutes`` (the wall-clock cap came
+    first: fewer than ``asked`` done), the signal, or ``failure``."""
+    if status in SIGNAL_STATUS.values():
+        return f"signal ({error})"
+    if status != "complete":
+        return "failure"
+    return "max_minutes" if asked is not None and done < asked else unit
 
 
 def _write_summary(out: Path, summary: Mapping[str, Any]) -> None:
@@ -399,6 +430,10 @@ def report(summary: Mapping[str, Any], out: Path) -> str:
         lines.append(f"greedy eval on {ev['episodes']} unseen worlds (seeds {ev['seeds'][0]}..{ev['seeds'][1]}): "
                      f"success {100 * ev['success_rate']:.1f}%, collision {100 * ev['collision_rate']:.1f}%, "
                      f"timeout {100 * ev['timeout_rate']:.1f}%")
+    budget = summary["budget"]
+    if summary["stopped_by"] == "max_minutes":
+        lines.append(f"stopped by --max-minutes {budget['max_minutes']:g} after {budget['done']:,} of "
+                     f"{budget['asked']:,} {budget['unit']} (the budget was cut; --max-minutes 0 lifts the cap)")
     lines.append(f"wrote {out / RUN_CHECKPOINT}, {out / RUN_RECORDING}, {out / RUN_SUMMARY} "
                  f"(play back: rerun {out / RUN_RECORDING})")
     return "\n".join(lines)
