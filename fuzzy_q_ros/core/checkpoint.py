@@ -6,8 +6,8 @@ File layout (readable by any numpy, ``allow_pickle=False``): every array is a pl
 * ``format`` = ``"fuzzy_q_ros.core.checkpoint"`` and ``version`` (:data:`FORMAT_VERSION`; a newer or older version is
   refused with a clear error),
 * ``kind``: ``"full"`` (a :class:`~fuzzy_q_ros.core.rule_base.RuleBase`; arrays ``q`` (I_1, …, I_N, U), ``visits``,
-  ``state_centres_<n>`` (I_n,), ``action_centres`` (U,)) or ``"reduced"``
-  (``fuzzy_q_ros.reduction.reduced_rule_base.ReducedRuleBase``, its own arrays),
+  ``state_centres_<n>`` (I_n,), ``action_centres`` (U,)) or a kind a layer above registers with
+  :func:`register_kind` when it is imported (``"reduced"``, ``"reduced_learning"``, each with its own arrays),
 * for learner checkpoints: ``value_function`` (the value function's own metadata), ``config`` (the
   :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig` fields), ``rng`` (``Generator.bit_generator.state``),
   ``episode`` and ``global_step``, and optionally ``task``: a JSON object describing the task the learner was
@@ -27,19 +27,19 @@ counters in ``[0, 2**63)``.
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
 import os
 import tempfile
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
+from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner, ValueFunction
+from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.errors import FuzzyQError
 
 MAX_CHECKPOINT_BYTES = 2**31
@@ -51,12 +51,20 @@ NPY_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.li
 FORMAT_NAME = "fuzzy_q_ros.core.checkpoint"
 FORMAT_VERSION = 1
 META_ENTRY = "_meta"
-VALUE_FUNCTION_KINDS = {
-    "full": ("fuzzy_q_ros.core.rule_base", "RuleBase"),
-    "reduced": ("fuzzy_q_ros.reduction.reduced_rule_base", "ReducedRuleBase"),
-    "reduced_learning": ("fuzzy_q_ros.reduced_learning.learning", "ReducedValueFunction"),
-}
-"""Checkpoint kind -> (module, class) whose ``from_checkpoint(arrays, meta, path)`` rebuilds the value function."""
+
+KindReader = Callable[[Mapping[str, np.ndarray], Mapping[str, Any], Path], ValueFunction]
+"""Rebuilds the value function of one checkpoint kind from its ``(arrays, value-function metadata, path)``."""
+READERS: dict[str, KindReader] = {}
+"""Checkpoint kind -> its reader, filled by :func:`register_kind` from the module that defines the kind."""
+
+
+def register_kind(kind: str, reader: KindReader) -> None:
+    """Let :func:`load_learner` rebuild value functions of checkpoint ``kind`` with ``reader``.
+
+    The layer that defines a kind registers it when its module is imported, so that the core never imports a layer
+    above it; registering a kind again replaces its reader.
+    """
+    READERS[kind] = reader
 
 
 def write_checkpoint(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Path:
@@ -200,15 +208,13 @@ def read_progress(path: str | os.PathLike) -> LearnerProgress:
     return LearnerProgress(counter(meta, "global_step", path), counter(meta, "episode", path))
 
 
-def value_function_class(kind: object, path: Path) -> type:
-    """The class that rebuilds a value function of checkpoint ``kind``."""
-    if kind not in VALUE_FUNCTION_KINDS:
-        raise FuzzyQError(f"checkpoint {path}: unknown kind {kind!r}; known: {sorted(VALUE_FUNCTION_KINDS)}")
-    module_name, class_name = VALUE_FUNCTION_KINDS[kind]
-    try:
-        return getattr(importlib.import_module(module_name), class_name)
-    except (ImportError, AttributeError) as error:
-        raise FuzzyQError(f"checkpoint {path}: kind {kind!r} needs {module_name}.{class_name}: {error}") from None
+def kind_reader(kind: object, path: Path) -> KindReader:
+    """The registered reader of checkpoint ``kind``; FuzzyQError naming the known kinds otherwise."""
+    reader = READERS.get(kind) if isinstance(kind, str) else None
+    if reader is None:
+        raise FuzzyQError(f"checkpoint {path}: unknown kind {kind!r}; known: {sorted(READERS)} (a kind is known once "
+                          f"the module defining it is imported)")
+    return reader
 
 
 def generator_from_state(state: object, path: Path) -> np.random.Generator:
@@ -262,7 +268,10 @@ def load_learner(path: str | os.PathLike) -> FuzzyQLearner:
         raise FuzzyQError(f"checkpoint {path}: missing learner metadata {error}") from None
     except (TypeError, ValueError, OverflowError) as error:
         raise FuzzyQError(f"checkpoint {path}: invalid learner metadata: {error}") from None
-    value_function = value_function_class(meta.get("kind"), path).from_checkpoint(arrays, value_meta, path)
+    value_function = kind_reader(meta.get("kind"), path)(arrays, value_meta, path)
     learner = FuzzyQLearner(value_function, config, generator_from_state(rng_state, path))
     learner.episode, learner.global_step = episode, global_step
     return learner
+
+
+register_kind(RuleBase.checkpoint_kind, RuleBase.from_checkpoint)

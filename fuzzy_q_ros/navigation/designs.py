@@ -77,7 +77,7 @@ class ScratchRecipe:
     """The training budget of the learning bench for this design."""
     coarse: str | None = None
     """A coarser named design whose function class the bases start from
-    (:func:`~fuzzy_q_ros.reduced_learning.learning.embedded_basis`), or None for polynomials on this design's
+    (:func:`~fuzzy_q_ros.reduced_learning.scratch.embedded_basis`), or None for polynomials on this design's
     centres."""
 
     def step_size_parameters(self) -> dict[str, object]:

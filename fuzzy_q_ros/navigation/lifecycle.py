@@ -18,8 +18,8 @@ publishes what it reports. The forms (:data:`~fuzzy_q_ros.navigation.defaults.RU
   unrepresented update exceeds ``growth_threshold``, up to ``max_ranks`` ((0,): the mode sizes) and within
   ``max_parameters`` stored parameters (0: no budget). Every ``refine_every_episodes`` episodes (0: never) the
   refine step inserts a new antecedent set into the state dimension with the largest residual ‖R_n‖_F
-  (:func:`~fuzzy_q_ros.reduced_learning.learning.choose_refinement`, Method 2): the represented Q̃ is unchanged, the rule
-  density rises. A refined rule base no longer matches the state design, so it cannot be resumed.
+  (:func:`~fuzzy_q_ros.reduced_learning.refinement.choose_refinement`, Method 2): the represented Q̃ is unchanged, the
+  rule density rises. A refined rule base no longer matches the state design, so it cannot be resumed.
 
 A design whose full rule base would hold more than :data:`MAX_FULL_CONSEQUENTS` consequents (the ``dense`` design of
 :mod:`~fuzzy_q_ros.navigation.designs`: 1.16·10^10) is refused at start-up for every form that would build it
@@ -67,7 +67,8 @@ from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, DESIGNS, RECIPES, coars
 from fuzzy_q_ros.navigation.metrics import EpisodeStats
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.trained_task import require_robot
-from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction, choose_refinement
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning.refinement import choose_refinement
 from fuzzy_q_ros.reduced_learning.visits import MarginalVisits
 from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase

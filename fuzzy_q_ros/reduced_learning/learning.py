@@ -17,13 +17,17 @@ the core on construction (same function). Step sizes: every schedule. ``constant
 ``visits`` takes its counts from a rank-one model of the count tensor (its per-mode marginals,
 :mod:`fuzzy_q_ros.reduced_learning.visits`), since a count per rule would be a full-size tensor, and gives the whole
 update one step size (so at full ranks only the other two schedules learn exactly as the full rule base does).
+
+This module is the value function the learner calls (firing, Q̃ values, visits, the update) over modules of one job
+each: how a state fires (:mod:`.firing`), the scratch bases (:mod:`.scratch`), the residuals and rank growth
+(:mod:`.residuals`, :mod:`.sketch`), refinement (:mod:`.refinement`) and checkpoint I/O (:mod:`.checkpoint`, kind
+``reduced_learning``, registered with :mod:`fuzzy_q_ros.core.checkpoint` on import).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,49 +35,25 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg.blas import dger
 
+from fuzzy_q_ros.core.checkpoint import register_kind
 from fuzzy_q_ros.core.fuzzy_q_learning import StepSize
 from fuzzy_q_ros.core.inference import RECENT_FIRINGS
-from fuzzy_q_ros.core.rule_base import RuleGrid, partitions_from_arrays, state_centre_arrays
+from fuzzy_q_ros.core.rule_base import RuleGrid
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.reduced_learning import checkpoint
+from fuzzy_q_ros.reduced_learning.firing import ReducedFiring, StackedBases, balanced_split, fire_reduced, stack_bases
+from fuzzy_q_ros.reduced_learning.refinement import plan_mode_refinement, refined_form, refined_residual
 from fuzzy_q_ros.reduced_learning.residuals import RankGrowth, ResidualTracking
+from fuzzy_q_ros.reduced_learning.scratch import scratch_start
 from fuzzy_q_ros.reduced_learning.sketch import ResidualSketch, SketchedGrowth
 from fuzzy_q_ros.reduced_learning.visits import MarginalVisits
-from fuzzy_q_ros.reduction.fast_adaption import orthonormalise
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
-from fuzzy_q_ros.reduction.refinement import plan_refinement, refine_consequents, refine_reduced
-from fuzzy_q_ros.reduction.tensor import multi_mode_product, unfold
+from fuzzy_q_ros.reduction.refinement import refine_consequents
+from fuzzy_q_ros.reduction.tensor import multi_mode_product, orthonormalise, unfold
 
 ORTHONORMAL_ATOL = 1e-12
 """Bases with max |UᵀU − I| above this are orthonormalised (QR) on construction; others are kept bit for bit."""
-
-
-
-@dataclass
-class ReducedFiring:
-    """The sparse memberships of one state: per dimension the lower set index and the upper set's weight.
-
-    ``lower`` (N,) int, ``upper_weights`` (N,). The reduced memberships are computed lazily against the current
-    bases and recomputed when a basis has grown since (eligibility traces keep firings across updates).
-    """
-
-    lower: np.ndarray
-    upper_weights: np.ndarray
-    version: int = -1
-    reduced: list[np.ndarray] = field(default_factory=list)
-    stacked: np.ndarray | None = None
-    """(N, max r_n) the reduced memberships, zero-padded to the largest rank."""
-    left: np.ndarray | None = None
-    """(∏_{n<h} r_n,) the Kronecker product of the first h reduced memberships (h of ``_split``)."""
-    right: np.ndarray | None = None
-    """(∏_{h≤n<N} r_n,) the Kronecker product of the other state modes' reduced memberships."""
-    update_left: np.ndarray | None = None
-    """``left`` of the update vectors M_n m_nʳ (the same array without update metrics)."""
-    update_right: np.ndarray | None = None
-    """``right`` of the update vectors."""
-    table: np.ndarray | None = None
-    """(r_a,) the core contracted with every state mode's reduced membership, valid at update ``table_update``."""
-    table_update: int = -1
 
 
 class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
@@ -194,34 +174,20 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
                      track_residuals: bool = True, residual_sketch: int = 0, sketch_seed: int = 0,
                      coarse: Sequence[RuspiniPartition] | None = None) -> ReducedValueFunction:
         """Q̃ = 0 in the reduced form, never the full tensor: core zeros of shape ``ranks`` and, per mode, the first
-        r_n of the orthonormal polynomials on the mode's centres (:func:`polynomial_basis`: constant, linear, …),
+        r_n of the orthonormal polynomials on the mode's centres (:mod:`.scratch`: constant, linear, …),
         the smooth functions a value function is made of first; the data then grows the ranks where they do not
         suffice. At full ranks the bases span everything and learning is full learning, exactly.
 
         ``coarse`` (one partition per mode, state modes then actions): start from a coarser partition's function
         class inside this fine one. Mode n's basis is the polynomial basis on the coarse centres embedded by the
-        coarse memberships at the fine centres (:func:`embedded_basis`, the interpolation of Method 2 in
+        coarse memberships at the fine centres (:func:`~.scratch.embedded_basis`, the interpolation of Method 2 in
         reverse), and the updates take the coarse rule base's metric (``update_metrics``): learning is, exactly,
         the coarse reduced learner's, held in the fine partition, and rank growth adds the fine structure where
         the residuals ask for it."""
-        shapes = [partition.size for partition in partitions] + [action_partition.size]
-        if len(ranks) != len(shapes) or not all(1 <= int(r) <= size for r, size in zip(ranks, shapes, strict=True)):
-            raise FuzzyQError(f"ranks {tuple(ranks)} must give 1 <= r_n <= I_n for the mode sizes {tuple(shapes)}")
-        fine = [*partitions, action_partition]
-        metrics = None
-        if coarse is None:
-            bases = [polynomial_basis(partition.centres, int(r)) for partition, r in zip(fine, ranks, strict=True)]
-        elif len(coarse) != len(fine):
-            raise FuzzyQError(f"coarse must give one partition per mode ({len(fine)}), got {len(coarse)}")
-        else:
-            embeddings = [_embedding(partition, within, int(r))
-                          for partition, within, r in zip(fine, coarse, ranks, strict=True)]
-            bases = [q for q, _ in embeddings]
-            metrics = [r @ r.T for _, r in embeddings]
-        return cls(np.zeros([int(r) for r in ranks]), bases, partitions, action_partition,
-                   growth_threshold=growth_threshold, max_ranks=max_ranks, max_parameters=max_parameters,
-                   track_residuals=track_residuals, residual_sketch=residual_sketch, sketch_seed=sketch_seed,
-                   update_metrics=metrics)
+        start = scratch_start(partitions, action_partition, ranks, coarse)
+        return cls(start.core, start.bases, partitions, action_partition, growth_threshold=growth_threshold,
+                   max_ranks=max_ranks, max_parameters=max_parameters, track_residuals=track_residuals,
+                   residual_sketch=residual_sketch, sketch_seed=sketch_seed, update_metrics=start.update_metrics)
 
     @property
     def ranks(self) -> tuple[int, ...]:
@@ -298,20 +264,8 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         weighted sum, then per-mode views.
         """
         if firing.version != self.version:
-            rows, offsets, ranks = self._stacked_bases()
-            index = offsets + firing.lower
-            weights = firing.upper_weights[:, None]
-            stacked = (1.0 - weights) * rows[index] + weights * rows[index + 1]
-            firing.reduced = [stacked[mode, :rank] for mode, rank in enumerate(ranks)]
-            head = self._split()
-            firing.stacked, firing.table = stacked, None
-            firing.left, firing.right = _kron(firing.reduced[:head]), _kron(firing.reduced[head:])
-            firing.update_left, firing.update_right = firing.left, firing.right
-            if self.update_metrics is not None:
-                moved = [v if m is None else m @ v
-                         for v, m in zip(firing.reduced, self.update_metrics[:-1], strict=True)]
-                firing.update_left, firing.update_right = _kron(moved[:head]), _kron(moved[head:])
-            firing.version = self.version
+            metrics = None if self.update_metrics is None else self.update_metrics[:-1]
+            fire_reduced(firing, self._stacked_bases(), self._split(), metrics, self.version)
         return firing.reduced
 
     def q_values(self, firing: ReducedFiring) -> np.ndarray:
@@ -319,8 +273,8 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
 
         The core, viewed as the matrix (∏_{n<h} r_n, ∏_{n≥h} r_n) of :meth:`_split`, is contracted with the
         Kronecker product of the first h reduced memberships (one matrix-vector product, ∏ r), then with the rest.
-        The result (r_a,) is kept on the firing and patched by every later update (:meth:`td_update`), so asking
-        again after an update costs O(N r + U r_a), not ∏ r.
+        The result (r_a,) is kept on the firing and patched by every later update (:meth:`rank_adaptive_td_update`),
+        so asking again after an update costs O(N r + U r_a), not ∏ r.
         """
         self.reduced_memberships(firing)
         if firing.table is None or firing.table_update != self.updates:
@@ -333,7 +287,7 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         """Count the visit in the marginals of the rank-one visit model (:mod:`fuzzy_q_ros.reduced_learning.visits`)."""
         self.visit_counts.add(firing.lower, firing.upper_weights, action)
 
-    def td_update(self, firing: ReducedFiring, action: int, td_error: float, step: StepSize) -> None:
+    def rank_adaptive_td_update(self, firing: ReducedFiring, action: int, td_error: float, step: StepSize) -> None:
         """Eq. 7 projected on the bases: G += α δ ⊗_n m_nʳ ⊗ U_a[u]; the unrepresented part goes to R_n.
 
         α is ``step``'s, at the rank-one visit estimate under a decaying schedule. Then every mode whose ‖R_n‖_F
@@ -357,36 +311,31 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         elif self.track_residuals:
             self._buffer(firing, action, [*reduced, action_row], scale)
 
+    td_update = rank_adaptive_td_update
+    """The ``ValueFunction`` protocol's eq. 7 update: :meth:`rank_adaptive_td_update`."""
+
     def refine(self, mode: int, new_centres: ArrayLike) -> None:
         """Insert ``new_centres`` into state dimension ``mode`` (partition refinement, interpolated consequents).
 
         The represented function is unchanged at every state; the new rows of U_mode come from Method 2
-        (:func:`fuzzy_q_ros.reduction.refinement.refine_reduced`), re-orthonormalised by QR (U = Q T, the core and the
-        other
-        modes' accumulators take T along ``mode``). R_mode is interpolated like the consequents and its component
+        (:func:`~.refinement.refined_form`), re-orthonormalised by QR (U = Q T, the core and the other modes'
+        accumulators take T along ``mode``). R_mode is interpolated like the consequents and its component
         inside the refined span is dropped, so R_mode stays orthogonal to span(U_mode).
         """
-        if not 0 <= mode < len(self.partitions):
-            raise FuzzyQError(f"mode {mode} is not a state dimension (0..{len(self.partitions) - 1})")
-        refinement = plan_refinement(self.partitions[mode], new_centres)
+        refinement = plan_mode_refinement(self.partitions, mode, new_centres)
         self._flush()
-        refined = refine_reduced(self.core, self.bases, mode, refinement)
-        partitions = [refined.partition if k == mode else p for k, p in enumerate(self.partitions)]
-        self._set_partitions(partitions)
+        form = refined_form(self.core, self.bases, self.partitions, mode, refinement)
+        self._set_partitions(form.partitions)
         self._recent.clear()
-        core, bases = orthonormalise(refined.core, refined.bases)
-        self.core = np.ascontiguousarray(core)
-        self.bases = list(bases)
-        change = bases[mode].T @ refined.bases[mode]
+        self.core, self.bases, change = form.core, form.bases, form.change
         if self.sketch is not None:
             interpolated = refine_consequents(self.sketch.sketches[mode], 0, refinement)
-            self.sketch.refined(mode, interpolated, bases[mode])
+            self.sketch.refined(mode, interpolated, self.bases[mode])
         elif self.track_residuals:
             for other in range(len(self.bases)):
                 if other != mode:
                     self._residuals[other] = self._transform_residual(other, mode, change)
-            interpolated = refine_consequents(self._residuals[mode], 0, refinement)
-            self._residuals[mode] = interpolated - bases[mode] @ (bases[mode].T @ interpolated)
+            self._residuals[mode] = refined_residual(self._residuals[mode], refinement, self.bases[mode])
         else:
             self._residuals[mode] = np.zeros((self.shape[mode], 0))
         self.visit_counts.refined(mode, refinement)
@@ -398,75 +347,30 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         self._reset_buffer()
 
     def checkpoint_arrays(self) -> dict[str, np.ndarray]:
-        """``core``, ``basis_<k>``, ``residual_<k>`` (or the sketches) per mode, ``state_centres_<n>``,
-        ``action_centres``, the visit marginals."""
-        arrays = {"core": self.core, "action_centres": self.action_partition.centres, **self.visit_counts.arrays()}
-        if self.update_metrics is not None:
-            arrays.update({f"update_metric_{k}": m for k, m in enumerate(self.update_metrics) if m is not None})
-        arrays.update({f"basis_{k}": basis for k, basis in enumerate(self.bases)})
-        if self.sketch is not None:
-            arrays.update(self.sketch.arrays())
-        elif self.track_residuals:
-            arrays.update({f"residual_{k}": residual for k, residual in enumerate(self.residuals)})
-        return {**arrays, **state_centre_arrays(self.partitions)}
+        """The arrays of kind ``reduced_learning`` (:func:`~.checkpoint.checkpoint_arrays`)."""
+        return checkpoint.checkpoint_arrays(self)
 
     def checkpoint_meta(self) -> dict[str, Any]:
-        """JSON-able description: ranks, sizes, growth settings and history, update count."""
-        return {
-            "state_sizes": list(self.antecedents.shape), "n_actions": self.n_actions, "ranks": list(self.ranks),
-            "growth_threshold": self.growth_threshold, "max_ranks": list(self.max_ranks), "updates": self.updates,
-            "track_residuals": self.track_residuals, "max_parameters": self.max_parameters,
-            "residual_sketch": 0 if self.sketch is None else self.sketch.width,
-            "sketch_seed": 0 if self.sketch is None else self.sketch.seed,
-            "growths": [[g.update, g.mode, g.rank, g.residual_norm] for g in self.growths],
-        }
+        """The metadata of kind ``reduced_learning`` (:func:`~.checkpoint.checkpoint_meta`)."""
+        return checkpoint.checkpoint_meta(self)
 
     @classmethod
     def from_checkpoint(cls, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any],
                         path: Path) -> ReducedValueFunction:
-        """Rebuild from :meth:`checkpoint_arrays` / :meth:`checkpoint_meta`; FuzzyQError naming ``path`` otherwise.
-
-        Metadata without ``track_residuals`` or ``max_parameters`` means tracked residuals and no budget.
-        """
+        """Rebuild from :meth:`checkpoint_arrays` / :meth:`checkpoint_meta`; FuzzyQError naming ``path`` otherwise."""
         try:
-            n_states = len(meta["state_sizes"])
-            partitions = partitions_from_arrays(arrays, n_states)
-            bases = [arrays[f"basis_{k}"] for k in range(n_states + 1)]
-            tracked = meta.get("track_residuals", True)
-            value_function = cls(arrays["core"], bases, partitions, RuspiniPartition(arrays["action_centres"]),
-                                 growth_threshold=meta["growth_threshold"], max_ranks=meta["max_ranks"],
-                                 max_parameters=meta.get("max_parameters"), track_residuals=tracked,
-                                 residual_sketch=int(meta.get("residual_sketch", 0)),
-                                 sketch_seed=int(meta.get("sketch_seed", 0)),
-                                 update_metrics=[arrays.get(f"update_metric_{k}") for k in range(n_states + 1)])
-            exact = tracked and value_function.sketch is None
-            residuals = ([np.asarray(arrays[f"residual_{k}"], dtype=float) for k in range(n_states + 1)] if exact
-                         else value_function._residuals)
-            if value_function.sketch is not None:
-                value_function.sketch.restore(arrays)
-            value_function.visit_counts.restore(arrays)
+            value_function = cls(**checkpoint.stored_settings(arrays, meta)._asdict())
         except KeyError as error:
             raise FuzzyQError(f"checkpoint {path}: missing entry {error} of a reduced-learning rule base") from None
         except (TypeError, ValueError) as error:
             raise FuzzyQError(f"checkpoint {path}: {error}") from None
-        if [r.shape for r in residuals] != [r.shape for r in value_function._residuals]:
-            raise FuzzyQError(f"checkpoint {path}: residual accumulators do not match the ranks {value_function.ranks}")
-        value_function._residuals = residuals
-        value_function._reset_buffer()
-        value_function.updates = int(meta["updates"])
-        value_function.growths = [RankGrowth(int(u), int(m), int(r), float(n)) for u, m, r, n in meta["growths"]]
+        checkpoint.restore_progress(value_function, arrays, meta, path)
         return value_function
 
-    def _stacked_bases(self) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
-        """The state bases stacked row-wise, zero-padded to the largest rank, with each mode's first row."""
+    def _stacked_bases(self) -> StackedBases:
+        """The state bases stacked for :func:`~.firing.fire_reduced`, kept until a basis changes."""
         if self._layout_version != self.version:
-            state_bases = self.bases[:-1]
-            ranks = tuple(basis.shape[1] for basis in state_bases)
-            rows = np.zeros((sum(basis.shape[0] for basis in state_bases), max(ranks)))
-            offsets = np.cumsum([0, *(basis.shape[0] for basis in state_bases[:-1])])
-            for offset, basis in zip(offsets, state_bases, strict=True):
-                rows[offset:offset + basis.shape[0], :basis.shape[1]] = basis
-            self._layout = rows, offsets, ranks
+            self._layout = stack_bases(self.bases[:-1])
             self._layout_version = self.version
         return self._layout
 
@@ -479,11 +383,9 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
             self.update_metrics[mode] = grown
 
     def _split(self) -> int:
-        """h such that the core as a (∏_{n<h} r_n, ∏_{n≥h} r_n) matrix is closest to square (both sides ~√∏ r):
-        the Kronecker factors of an update or a contraction stay small next to the core."""
+        """h of :func:`~.firing.balanced_split` for the current ranks, kept until a basis changes."""
         if self._split_version != self.version:
-            logs = np.cumsum(np.log(self.ranks))
-            self._head = int(np.argmin(np.abs(2.0 * logs[:-1] - logs[-1]))) + 1
+            self._head = balanced_split(self.ranks)
             self._split_version = self.version
         return self._head
 
@@ -516,59 +418,4 @@ def _checked_metrics(metrics: Sequence[np.ndarray | None] | None,
     return checked
 
 
-def _kron(vectors: Sequence[np.ndarray]) -> np.ndarray:
-    """The Kronecker product of small vectors, (∏ len,) (the first index slowest, as in a C-order core)."""
-    if not vectors:
-        return np.ones(1)
-    product = vectors[0]
-    for vector in vectors[1:]:
-        product = (product[:, None] * vector).ravel()
-    return product
-
-
-def choose_refinement(value_function: ReducedValueFunction) -> tuple[int, float]:
-    """Where the refine step densifies: (state dimension, new centre).
-
-    The state dimension with the largest ‖R_n‖_F (the update its basis could not represent), and in it the midpoint
-    of the interval [c_k, c_{k+1}] whose two sets carry the largest residual rows ‖R_n[k]‖ + ‖R_n[k + 1]‖.
-    FuzzyQError when no state dimension has a residual yet.
-    """
-    norms = value_function.residual_norms[: len(value_function.partitions)]
-    if not max(norms) > 0.0:
-        raise FuzzyQError("no unrepresented update measured in any state dimension: nothing says where to refine")
-    mode = int(np.argmax(norms))
-    profile = value_function.residual_profile(mode)
-    k = int(np.argmax(profile[:-1] + profile[1:]))
-    centres = value_function.partitions[mode].centres
-    return mode, float(0.5 * (centres[k] + centres[k + 1]))
-
-
-def embedded_basis(fine: RuspiniPartition, coarse: RuspiniPartition, rank: int) -> np.ndarray:
-    """(I_fine, rank) orthonormal: the first ``rank`` polynomials on the coarse centres (:func:`polynomial_basis`),
-    as functions on the fine sets through the coarse memberships at the fine centres, then made orthonormal (QR).
-
-    When the coarse centres are among the fine ones, a fine rule base whose consequents are the embedded coarse ones
-    is, between the fine centres, the coarse rule base exactly (both are piecewise linear with the same values at
-    the fine centres). FuzzyQError when ``rank`` exceeds the coarse sets."""
-    return _embedding(fine, coarse, rank)[0]
-
-
-def _embedding(fine: RuspiniPartition, coarse: RuspiniPartition, rank: int) -> tuple[np.ndarray, np.ndarray]:
-    """(Q, R) of the QR of the embedded coarse polynomials (:func:`embedded_basis`), R's diagonal positive."""
-    if not 1 <= rank <= coarse.size:
-        raise FuzzyQError(f"rank {rank} must lie in 1..{coarse.size}, the sets of the coarse partition")
-    embedded = coarse.memberships(fine.centres) @ polynomial_basis(coarse.centres, rank)
-    q, r = np.linalg.qr(embedded)
-    signs = np.where(np.diag(r) < 0, -1.0, 1.0)
-    return q * signs, signs[:, None] * r
-
-
-def polynomial_basis(centres: ArrayLike, rank: int) -> np.ndarray:
-    """The first ``rank`` orthonormal polynomials on the points ``centres`` (I,): the QR of the Vandermonde matrix
-    of the centres scaled to [-1, 1], shape (I, rank), each column's first entry non-negative."""
-    x = np.asarray(centres, dtype=float)
-    span = x.max() - x.min()
-    x = 2.0 * (x - x.min()) / span - 1.0 if span > 0 else np.zeros_like(x)
-    q, _ = np.linalg.qr(np.vander(x, x.size, increasing=True))
-    signs = np.where(q[0] < 0, -1.0, 1.0)
-    return q[:, :rank] * signs[:rank]
+register_kind(ReducedValueFunction.checkpoint_kind, ReducedValueFunction.from_checkpoint)

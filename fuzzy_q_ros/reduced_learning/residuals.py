@@ -24,14 +24,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fuzzy_q_ros.reduced_learning.firing import ReducedFiring
 from fuzzy_q_ros.reduction.tensor import mode_product
-
-if TYPE_CHECKING:
-    from fuzzy_q_ros.reduced_learning.learning import ReducedFiring
 
 RESIDUAL_BATCH = 64
 """Most updates buffered before they are added to the residual accumulators (fewer when ∏ r is large)."""

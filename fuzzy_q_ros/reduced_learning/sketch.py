@@ -28,18 +28,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.reduced_learning.firing import ReducedFiring
 from fuzzy_q_ros.reduced_learning.residuals import unit_outside
 
 SIGNS = np.array([-1.0, 1.0])
 """The entries of the test matrices."""
-
-if TYPE_CHECKING:
-    from fuzzy_q_ros.reduced_learning.learning import ReducedFiring
 
 
 class ResidualSketch:

@@ -29,7 +29,8 @@ Orthonormality: ``U = [Z_n; V]`` has ``UᵀU = Z_nᵀZ_n + VᵀV``, no longer th
 normalised either. Inference is unaffected: ``m_nʳ = Uᵀ m_n`` (eq. 8) holds for any basis, so the reduced rule base
 is used as is. Adaption along another mode later is unaffected too (the Gram matrices above take any basis).
 What needs orthonormal bases (the error identity ``‖B‖² = ‖B^r‖²``, the projected TD update of the reduced
-learner) calls :func:`orthonormalise`, a QR of each basis absorbed into the core: same tensor, still no SVD.
+learner) calls :func:`~fuzzy_q_ros.reduction.tensor.orthonormalise`, a QR of each basis absorbed into the core:
+same tensor, still no SVD.
 """
 
 from __future__ import annotations
@@ -41,27 +42,7 @@ import numpy as np
 import scipy.linalg
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.reduction.tensor import mode_product, multi_mode_product, unfold
-
-RANK_TOLERANCE = 1e-12
-"""A Gram matrix whose smallest Cholesky pivot² is below this times its largest diagonal is called singular."""
-
-
-def orthonormalise(core: np.ndarray, bases: Sequence[np.ndarray]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-    """The same tensor with orthonormal bases: ``U_k = Q_k R_k`` (QR), the core becomes ``core ×_k R_k``.
-
-    Shapes are kept: a basis ``(I_k, r_k)`` must have full column rank ``r_k`` (else `FuzzyQError`).
-    """
-    _check_reduced(core, bases)
-    new_core, new_bases = core, []
-    for mode, basis in enumerate(bases):
-        q, r = np.linalg.qr(basis)
-        diag = np.abs(np.diag(r))
-        if diag.size and diag.min() <= RANK_TOLERANCE * max(diag.max(), 1.0):
-            raise FuzzyQError(f"basis of mode {mode} does not have full column rank; cannot orthonormalise it")
-        new_core = mode_product(new_core, r, mode)
-        new_bases.append(q)
-    return new_core, tuple(new_bases)
+from fuzzy_q_ros.reduction.tensor import RANK_TOLERANCE, check_reduced, mode_product, multi_mode_product, unfold
 
 
 @dataclass(frozen=True)
@@ -165,7 +146,7 @@ class ModeAdapter:
     """
 
     def __init__(self, core: np.ndarray, bases: Sequence[np.ndarray], mode: int) -> None:
-        _check_reduced(core, bases)
+        check_reduced(core, bases)
         if not 0 <= mode < core.ndim:
             raise FuzzyQError(f"mode {mode} out of range for a rule base of order {core.ndim}")
         self.core = core
@@ -317,16 +298,6 @@ def fast_adapt(
 ) -> Adaption:
     """Method 2 in one call: ``ModeAdapter(core, bases, mode).adapt(A, threshold, ...)``."""
     return ModeAdapter(core, bases, mode).adapt(A, threshold, grow_rank=grow_rank, max_growth=max_growth)
-
-
-def _check_reduced(core: np.ndarray, bases: Sequence[np.ndarray]) -> None:
-    if len(bases) != core.ndim:
-        raise FuzzyQError(f"{len(bases)} bases for a core of order {core.ndim}")
-    for k, basis in enumerate(bases):
-        if basis.ndim != 2 or basis.shape[1] != core.shape[k]:
-            raise FuzzyQError(f"basis {k} has shape {basis.shape}; it needs {core.shape[k]} columns")
-    if not np.isfinite(core).all() or not all(np.isfinite(basis).all() for basis in bases):
-        raise FuzzyQError("the reduced rule base contains NaN or inf")
 
 
 def _gram_factor(core: np.ndarray, grams: Sequence[np.ndarray], mode: int) -> tuple[np.ndarray, bool]:

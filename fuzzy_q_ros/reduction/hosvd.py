@@ -29,9 +29,8 @@ import numpy as np
 
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.reduction.fast_adaption import orthonormalise
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
-from fuzzy_q_ros.reduction.tensor import multi_mode_product, unfold
+from fuzzy_q_ros.reduction.tensor import multi_mode_product, orthonormalise, unfold
 
 ZERO_RTOL = 1e-12
 """Exact reduction discards a singular value when it is at most ``ZERO_RTOL · ‖B‖_F`` (Definition 1's "zero").

@@ -2,7 +2,8 @@
 
 :class:`ReducedRuleBase` is the result type of :func:`fuzzy_q_ros.reduction.hosvd.hosvd` and of the SN/NN
 transforms. With its partitions it is also a value function (inference by eq. 8, the eq. 7 update projected onto the
-bases), so a reduced rule base can act, learn with a constant step size and be checkpointed as kind ``reduced``.
+bases), so a reduced rule base can act, learn with a constant step size and be checkpointed as kind ``reduced``
+(registered with :mod:`fuzzy_q_ros.core.checkpoint` when this module is imported).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from fuzzy_q_ros.core.checkpoint import register_kind
 from fuzzy_q_ros.core.rule_base import partitions_from_arrays, state_centre_arrays
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
@@ -49,8 +51,9 @@ class ReducedRuleBase:
         The action partition with U sets (its centres are the continuous actions).
 
     With partitions it implements the learner's ``ValueFunction`` protocol for acting and for learning in the
-    reduced form with a constant step size: ``td_update`` adds α·δ·m_1^r ∘ … ∘ m_{N-1}^r ∘ U_N[u] to the core, the
-    orthogonal projection of eq. 7's update onto the bases (for orthonormal bases). Rank-adaptive learning is
+    reduced form with a constant step size: :meth:`projected_td_update` adds α·δ·m_1^r ∘ … ∘ m_{N-1}^r ∘ U_N[u] to
+    the core, the orthogonal projection of eq. 7's update onto the fixed bases (for orthonormal bases). Rank-adaptive
+    learning is
     :class:`fuzzy_q_ros.reduced_learning.learning.ReducedValueFunction`.
     """
 
@@ -144,7 +147,7 @@ class ReducedRuleBase:
     def visit(self, firing: tuple[np.ndarray, ...], action: int) -> None:
         """Nothing to count: the reduced form learns with a constant step size (no per-rule visit counts)."""
 
-    def td_update(self, firing: tuple[np.ndarray, ...], action: int, td_error: float, step: Any) -> None:
+    def projected_td_update(self, firing: tuple[np.ndarray, ...], action: int, td_error: float, step: Any) -> None:
         """core += α·δ·m_1^r ∘ … ∘ m_{N-1}^r ∘ U_N[u]: eq. 7 projected onto the bases; constant α only."""
         if step.exponent:
             raise FuzzyQError("a reduced rule base learns with the constant step-size schedule only")
@@ -152,6 +155,9 @@ class ReducedRuleBase:
         for m in reversed(firing):
             update = np.multiply.outer(m, update)
         np.add(self.core, update, out=self.core)
+
+    td_update = projected_td_update
+    """The ``ValueFunction`` protocol's eq. 7 update: :meth:`projected_td_update`."""
 
     def checkpoint_arrays(self) -> dict[str, np.ndarray]:
         """``core``, ``basis_<n>``, ``singular_values_<n>``, ``state_centres_<n>``, ``action_centres`` and ``q``.
@@ -217,3 +223,6 @@ class ReducedRuleBase:
             m2 = m.reshape(rows, m.shape[-1])
             table = np.einsum("br,brj->bj", m2, table.reshape(rows, m2.shape[1], -1))
         return (table @ self.bases[-1].T).reshape(*batch, -1)
+
+
+register_kind(ReducedRuleBase.checkpoint_kind, ReducedRuleBase.from_checkpoint)

@@ -3,7 +3,8 @@
 For B of shape (I_1, ..., I_N): the unfolding B_(n) lays the mode-n fibres out as the columns of an
 (I_n, ∏_{k≠n} I_k) matrix, and B ×_n M (M of shape (J, I_n)) multiplies every mode-n fibre by M. Method 1 (HOSVD),
 Method 2 (fast adaption), the SN/NN transforms, refinement and learning in the reduced form are all written with
-these three functions, which is why they live apart from any of those algorithms.
+these three functions, which is why they live apart from any of those algorithms; so do the helpers they share: the
+Kronecker product of small vectors and the QR that makes a reduced form's bases orthonormal.
 
 References
 ----------
@@ -17,6 +18,12 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+
+from fuzzy_q_ros.errors import FuzzyQError
+
+RANK_TOLERANCE = 1e-12
+"""A Gram matrix whose smallest Cholesky pivot² is below this times its largest diagonal is called singular; a QR
+factor whose smallest diagonal is below this times its largest, rank deficient."""
 
 
 def unfold(tensor: np.ndarray, mode: int) -> np.ndarray:
@@ -45,3 +52,42 @@ def multi_mode_product(core: np.ndarray, matrices: Sequence[np.ndarray]) -> np.n
     for mode in order:
         result = mode_product(result, matrices[mode], mode)
     return result
+
+
+def kron(vectors: Sequence[np.ndarray]) -> np.ndarray:
+    """The Kronecker product of small vectors, (∏ len,) (the first index slowest, as in a C-order core); (1,) ones
+    for none."""
+    if not vectors:
+        return np.ones(1)
+    product = vectors[0]
+    for vector in vectors[1:]:
+        product = (product[:, None] * vector).ravel()
+    return product
+
+
+def orthonormalise(core: np.ndarray, bases: Sequence[np.ndarray]) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """The same tensor with orthonormal bases: ``U_k = Q_k R_k`` (QR), the core becomes ``core ×_k R_k``.
+
+    Shapes are kept: a basis ``(I_k, r_k)`` must have full column rank ``r_k`` (else `FuzzyQError`).
+    """
+    check_reduced(core, bases)
+    new_core, new_bases = core, []
+    for mode, basis in enumerate(bases):
+        q, r = np.linalg.qr(basis)
+        diag = np.abs(np.diag(r))
+        if diag.size and diag.min() <= RANK_TOLERANCE * max(diag.max(), 1.0):
+            raise FuzzyQError(f"basis of mode {mode} does not have full column rank; cannot orthonormalise it")
+        new_core = mode_product(new_core, r, mode)
+        new_bases.append(q)
+    return new_core, tuple(new_bases)
+
+
+def check_reduced(core: np.ndarray, bases: Sequence[np.ndarray]) -> None:
+    """FuzzyQError unless ``bases`` are one finite (I_k, r_k) matrix per mode of the finite ``core`` (r_1, …, r_N)."""
+    if len(bases) != core.ndim:
+        raise FuzzyQError(f"{len(bases)} bases for a core of order {core.ndim}")
+    for k, basis in enumerate(bases):
+        if basis.ndim != 2 or basis.shape[1] != core.shape[k]:
+            raise FuzzyQError(f"basis {k} has shape {basis.shape}; it needs {core.shape[k]} columns")
+    if not np.isfinite(core).all() or not all(np.isfinite(basis).all() for basis in bases):
+        raise FuzzyQError("the reduced rule base contains NaN or inf")

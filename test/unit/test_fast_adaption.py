@@ -7,9 +7,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.reduction.fast_adaption import ModeAdapter, fast_adapt, orthonormalise
+from fuzzy_q_ros.reduction.fast_adaption import ModeAdapter, fast_adapt
 from fuzzy_q_ros.reduction.hosvd import hosvd
-from fuzzy_q_ros.reduction.tensor import mode_product, unfold
+from fuzzy_q_ros.reduction.tensor import mode_product, orthonormalise, unfold
 from fuzzy_q_ros.reduction.tensor import multi_mode_product as reconstruct
 
 

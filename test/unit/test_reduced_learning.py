@@ -11,7 +11,8 @@ from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner, StepSize
 from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction, choose_refinement
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning.refinement import choose_refinement
 from fuzzy_q_ros.reduction.hosvd import hosvd
 from fuzzy_q_ros.reduction.tensor import multi_mode_product
 
@@ -65,7 +66,7 @@ def test_updates_inside_the_span_never_grow_a_rank():
     rng = np.random.default_rng(2)
     for _ in range(200):
         state = np.array([rng.uniform(-0.5, 0.5), *rng.uniform(0, 1, 2)])
-        value_function.td_update(value_function.firing(state), int(rng.integers(4)), 10.0 * rng.normal(),
+        value_function.rank_adaptive_td_update(value_function.firing(state), int(rng.integers(4)), 10.0 * rng.normal(),
                                  StepSize(0.5, 0.0))
     assert value_function.ranks == (2, 4, 3, 4)
     assert value_function.growths == []
@@ -77,7 +78,7 @@ def test_an_update_outside_the_span_grows_the_rank_and_is_absorbed_exactly():
     before = value_function.to_tensor()
     state = np.array([0.8, 0.3, 0.6])
     firing = value_function.firing(state)
-    value_function.td_update(firing, 2, 1.5, StepSize(0.2, 0.0))
+    value_function.rank_adaptive_td_update(firing, 2, 1.5, StepSize(0.2, 0.0))
     assert value_function.ranks == (3, 4, 3, 4)
     assert [(g.mode, g.rank) for g in value_function.growths] == [(0, 3)]
     memberships = [p.memberships(x) for p, x in zip(PARTITIONS, state, strict=True)]
@@ -94,7 +95,7 @@ def test_a_small_residual_accumulates_until_it_crosses_the_threshold():
     step = StepSize(0.1, 0.0)
     growth_at = None
     for update in range(100):
-        value_function.td_update(value_function.firing(state), 1, 1.0, step)
+        value_function.rank_adaptive_td_update(value_function.firing(state), 1, 1.0, step)
         if value_function.ranks[0] == 3:
             growth_at = update
             break
@@ -106,7 +107,7 @@ def test_a_small_residual_accumulates_until_it_crosses_the_threshold():
 
 def test_fixed_rank_tracks_residuals_without_growing():
     value_function = partial_value_function(threshold=None)
-    value_function.td_update(value_function.firing(np.array([1.0, 0.5, 0.5])), 0, 5.0, StepSize(0.5, 0.0))
+    value_function.rank_adaptive_td_update(value_function.firing(np.array([1.0, 0.5, 0.5])), 0, 5.0, StepSize(0.5, 0.0))
     assert value_function.ranks == (2, 4, 3, 4)
     assert value_function.residual_norms[0] > 0
     assert value_function.residual_profile(0).argmax() == 2
@@ -151,8 +152,8 @@ def test_batched_residuals_and_growth_match_update_by_update_tracking(monkeypatc
         value_function = partial_value_function(threshold=0.8)
         rng = np.random.default_rng(7)
         for _ in range(150):
-            value_function.td_update(value_function.firing(rng.uniform(-0.1, 1.1, 3)), int(rng.integers(4)),
-                                     float(rng.normal()), StepSize(0.3, 0.0))
+            value_function.rank_adaptive_td_update(value_function.firing(rng.uniform(-0.1, 1.1, 3)),
+                                                   int(rng.integers(4)), float(rng.normal()), StepSize(0.3, 0.0))
         return value_function
 
     batched, single = run(64), run(1)
@@ -170,7 +171,7 @@ def test_untracked_residuals_learn_the_same_core():
     for _ in range(50):
         state, action, td_error = rng.uniform(-0.1, 1.1, 3), int(rng.integers(4)), float(rng.normal())
         for value_function in (tracked, untracked):
-            value_function.td_update(value_function.firing(state), action, td_error, StepSize(0.3, 0.0))
+            value_function.rank_adaptive_td_update(value_function.firing(state), action, td_error, StepSize(0.3, 0.0))
     np.testing.assert_array_equal(untracked.core, tracked.core)
     assert tracked.residual_norms[0] > 0
     with pytest.raises(FuzzyQError, match="not tracked"):
@@ -186,7 +187,8 @@ def test_growth_stays_within_the_stored_parameter_budget():
     for budget, expected in ((room - 1, (2, 4, 3, 4)), (room, (3, 4, 3, 4))):
         value_function = ReducedValueFunction(grown.core, grown.bases, PARTITIONS, ACTIONS, growth_threshold=1e-3,
                                               max_parameters=budget)
-        value_function.td_update(value_function.firing(np.array([0.8, 0.3, 0.6])), 2, 1.5, StepSize(0.2, 0.0))
+        value_function.rank_adaptive_td_update(value_function.firing(np.array([0.8, 0.3, 0.6])), 2, 1.5,
+                                               StepSize(0.2, 0.0))
         assert value_function.ranks == expected
         assert value_function.stored_parameters <= budget
     assert value_function.residual_norms[0] == pytest.approx(0.0, abs=1e-12)
@@ -201,7 +203,7 @@ def test_refinement_goes_where_the_residual_is():
     with pytest.raises(FuzzyQError, match="nothing says where"):
         choose_refinement(value_function)
     for _ in range(20):
-        value_function.td_update(value_function.firing(np.array([0.0, 0.8])), 1, 1.0, StepSize(0.5, 0.0))
+        value_function.rank_adaptive_td_update(value_function.firing(np.array([0.0, 0.8])), 1, 1.0, StepSize(0.5, 0.0))
     norms = value_function.residual_norms
     assert norms[0] == pytest.approx(0.0, abs=1e-12) and norms[1] > 0
     assert choose_refinement(value_function) == (1, pytest.approx(0.85))

@@ -16,7 +16,8 @@ from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.state import StateDesign
-from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction, embedded_basis, polynomial_basis
+from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
+from fuzzy_q_ros.reduced_learning.scratch import embedded_basis, polynomial_basis
 
 SMALL = StateDesign(sectors=2, clearance_centres=(0.0, 0.4, 1.5), distance_centres=(0.0, 1.0, 3.0), memory=False,
                     actions=4)

@@ -60,8 +60,8 @@ def test_a_reduced_update_under_the_visits_schedule_takes_alpha_at_the_estimate(
     probe = constant.firing(np.array([0.2, 1.0, 2.0]))
     estimate = decaying.visit_counts.estimate(probe.lower, probe.upper_weights, 1)
     assert estimate > 1.0
-    constant.td_update(probe, 1, 1.0, StepSize(0.5, 0.0))
-    decaying.td_update(decaying.firing(np.array([0.2, 1.0, 2.0])), 1, 1.0, StepSize(0.5, 0.6))
+    constant.rank_adaptive_td_update(probe, 1, 1.0, StepSize(0.5, 0.0))
+    decaying.rank_adaptive_td_update(decaying.firing(np.array([0.2, 1.0, 2.0])), 1, 1.0, StepSize(0.5, 0.6))
     np.testing.assert_allclose(decaying.core, constant.core * (1.0 + estimate) ** -0.6, rtol=1e-12)
 
 
