@@ -56,8 +56,8 @@ def checkpoint_of(path: Path | None, quick: bool, directory: Path) -> tuple[Path
 
 def lockstep(checkpoint: Path, first_seed: int, episodes: int) -> list[tuple[str, int]]:
     """(outcome, length) of each episode of the in-process greedy evaluation on seeds ``first_seed + i``."""
-    from fuzzy_q_ros.core.checkpoint import load_learner
     from fuzzy_q_ros.navigation.agent import NavigationAgent
+    from fuzzy_q_ros.navigation.checkpoints import load_learner
     from fuzzy_q_ros.navigation.evaluation import design_of
     from fuzzy_q_ros.navigation.training import run_episode
     from sim_node.world import World, WorldConfig

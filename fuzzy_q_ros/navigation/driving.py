@@ -44,9 +44,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from fuzzy_q_ros.core.checkpoint import load_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.navigation.checkpoints import load_learner
 from fuzzy_q_ros.navigation.defaults import POLICIES, ROBOT_NAMES
 from fuzzy_q_ros.navigation.evaluation import design_of, require_robot
 from fuzzy_q_ros.navigation.state import PARTITION_FIELDS, TWO_PI, StateBuilder, StateDesign, wrap

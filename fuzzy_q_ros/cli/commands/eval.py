@@ -66,9 +66,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def evaluation(args: argparse.Namespace) -> dict:
     """Load, optionally reduce, and evaluate; return the report (module docstring)."""
-    from fuzzy_q_ros.core.checkpoint import load_learner
     from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
     from fuzzy_q_ros.core.rule_base import RuleBase
+    from fuzzy_q_ros.navigation.checkpoints import load_learner
     from fuzzy_q_ros.navigation.evaluation import evaluate, robot_settings
     from fuzzy_q_ros.navigation.trained_task import checkpoint_robot, require_robot
     from fuzzy_q_ros.reduction.hosvd import reduce_rule_base

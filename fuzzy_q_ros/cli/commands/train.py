@@ -305,7 +305,7 @@ def final_eval(args: argparse.Namespace, checkpoint: Path) -> dict[str, Any] | N
     """Greedy evaluation of the checkpoint on ``--eval-episodes`` unseen seeded worlds (in-process, no learning)."""
     if args.eval_episodes == 0:
         return None
-    from fuzzy_q_ros.core.checkpoint import load_learner
+    from fuzzy_q_ros.navigation.checkpoints import load_learner
     from fuzzy_q_ros.navigation.evaluation import evaluate
 
     world, _ = robot_settings(args.robot)
