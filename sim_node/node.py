@@ -82,7 +82,7 @@ from msg_tools import standard as st
 from msg_tools.parameters import declare_all
 from sim_node.layouts import Layout
 from sim_node.odometry import ZERO_TWIST, BodyTwist, PlanarPose, body_twist
-from sim_node.world import OBSTACLE_HEIGHT, CommandRejectedError, Observation, World, WorldConfig, checked_velocity
+from sim_node.world import OBSTACLE_HEIGHT, CommandRejectedError, World, WorldConfig, WorldObservation, checked_velocity
 
 MODES = ("lockstep", "realtime")
 TOPIC_SETS = ("fuzzy_q", "standard")
@@ -207,7 +207,7 @@ class SimNode(Node):
         self.create_subscription(PoseStamped, st.GOAL_POSE_TOPIC, self.on_goal_pose, st.GOAL_QOS)
         self.phase = PHASES[0]
         self._pending_seed: int | None = None
-        self._held: Observation = self.world.reset()
+        self._held: WorldObservation = self.world.reset()
         """The observation the robot stands at (republished while it does not move)."""
         self._twist: BodyTwist = ZERO_TWIST
         self._first_scan_tick = 0
@@ -355,7 +355,7 @@ class SimNode(Node):
         if info["step"] % self.pose_every == 0 or terminated or truncated:
             self._publish_samples(obs, stamp_ns, scan)
 
-    def _publish_robot(self, obs: Observation, *, scan: bool) -> bytes | None:
+    def _publish_robot(self, obs: WorldObservation, *, scan: bool) -> bytes | None:
         """What the robot's drivers publish at this tick: /clock, /odom and (``scan``) /scan; returns the scan."""
         stamp_ns = self.step_counter * self._period_ns
         self._clock_pub.publish(Clock(clock=cv.ns_to_stamp(stamp_ns)))
@@ -370,14 +370,14 @@ class SimNode(Node):
         self._not_before = time.monotonic() + MIN_ANSWER_FRACTION * self._wall_period
         return data
 
-    def _serialize_scan(self, obs: Observation, stamp_ns: int) -> bytes:
+    def _serialize_scan(self, obs: WorldObservation, stamp_ns: int) -> bytes:
         """The serialized ring scan of ``obs`` (frame ``base_link``: the rays start at the robot centre)."""
         cfg = self.config
         return cv.serialize_scan(obs.scan_ranges, angle_min=self._angle_min, angle_increment=self._angle_increment,
                                  range_min=cfg.ray_range_min, range_max=cfg.ray_range, stamp_ns=stamp_ns,
                                  scan_time=cfg.control_period)
 
-    def _publish_samples(self, obs: Observation, stamp_ns: int, scan: bytes | None) -> None:
+    def _publish_samples(self, obs: WorldObservation, stamp_ns: int, scan: bytes | None) -> None:
         """/fuzzy_q/pose and /fuzzy_q/scan_sampled for the monitor (the scan serialized here if not given)."""
         x, y, yaw = obs.pose
         self._pose_pub.publish(cv.encode_pose(x, y, yaw, stamp_ns))

@@ -28,10 +28,10 @@ One step over ``control_period`` seconds:
 5. goal and collision terminate the episode; reaching ``step_limit`` steps truncates it (outcome ``"timeout"``).
 
 Ranges are Bullet's convex ray casts: exact on flat faces, within about 5 mm on cylinders (spheres, see below) and
-rounded box corners (Bullet's collision margin), more for rays within 1 cm of a tangent. An :class:`Observation`
+rounded box corners (Bullet's collision margin), more for rays within 1 cm of a tangent. An :class:`WorldObservation`
 holds the measured distance clipped to ``[0, ray_range]`` and a boolean ``hits`` mask (False: no return within
 range, the distance is then ``ray_range``); a return nearer than ``ray_range_min`` reads ``ray_range_min``, and
-:attr:`Observation.scan_ranges` gives the REP 117 form (``+inf`` for no return, ``-inf`` for too close) that
+:attr:`WorldObservation.scan_ranges` gives the REP 117 form (``+inf`` for no return, ``-inf`` for too close) that
 ``/scan`` carries. Optional Gaussian range noise (``ray_noise_std``) applies to returns only and comes
 from the episode's seeded generator.
 
@@ -61,8 +61,9 @@ PARKING_DEPTH = -100.0
 OUTCOMES = ("running", "goal", "collision", "timeout")
 
 
-class Observation(NamedTuple):
-    """What the robot senses after a reset or a step.
+class WorldObservation(NamedTuple):
+    """The world's raw observation: what the robot senses after a reset or a step (the task decodes it into a
+    ``fuzzy_q_ros.navigation.agent.TaskObservation``).
 
     Attributes
     ----------
@@ -173,7 +174,7 @@ class World:
         """Goal point ``(x, y)`` in the world frame (m)."""
         return self._gx, self._gy
 
-    def reset(self, seed: int | None = None) -> Observation:
+    def reset(self, seed: int | None = None) -> WorldObservation:
         """Start a new episode drawn from ``seed`` (or the next seed of ``config.seed``'s sequence).
 
         Returns the first observation.
@@ -195,7 +196,7 @@ class World:
         self._done = False
         return self._observe()
 
-    def step(self, velocity: object) -> tuple[Observation, float, bool, bool, dict]:
+    def step(self, velocity: object) -> tuple[WorldObservation, float, bool, bool, dict]:
         """Apply ``velocity`` = ``(vx, vy)`` or ``(vx, vy, wz)`` (robot frame, m/s and rad/s) for one control period.
 
         Returns ``(observation, reward, terminated, truncated, info)``; ``info`` holds ``outcome`` (``running``,
@@ -238,12 +239,12 @@ class World:
         }
         return self._observe(), float(reward), terminated, truncated, info
 
-    def observe(self) -> Observation:
+    def observe(self) -> WorldObservation:
         """The observation at the current pose (no step)."""
         self._require_open()
         return self._observe()
 
-    def _observe(self) -> Observation:
+    def _observe(self) -> WorldObservation:
         """Cast the rays in the robot's frame (``parentObjectUniqueId``: the body carries them, no per-step arrays)."""
         cfg = self.config
         x, y = self._x, self._y
@@ -261,7 +262,7 @@ class World:
         if cfg.ray_range_min > 0.0:
             np.maximum(ranges, cfg.ray_range_min, out=ranges)
         gx, gy = self._gx - x, self._gy - y
-        return Observation(
+        return WorldObservation(
             ranges,
             hits,
             self._angles,

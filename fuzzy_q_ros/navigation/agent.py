@@ -19,9 +19,10 @@ from fuzzy_q_ros.navigation.defaults import POLICIES
 from fuzzy_q_ros.navigation.state import StateBuilder, StateDesign
 
 
-class Observation(NamedTuple):
-    """What :meth:`NavigationAgent.observe` makes of one observation: the state (N,), the goal bearing (rad) the
-    command is relative to, and the state's :class:`~fuzzy_q_ros.core.fuzzy_q_learning.Evaluation` (learned policy)."""
+class TaskObservation(NamedTuple):
+    """The task's decoded observation, what :meth:`NavigationAgent.observe` makes of the sensed one (the world's is
+    :class:`sim_node.world.WorldObservation`): the state (N,), the goal bearing (rad) the command is relative to, and
+    the state's :class:`~fuzzy_q_ros.core.fuzzy_q_learning.Evaluation` (learned policy)."""
 
     state: np.ndarray
     goal_bearing: float
@@ -72,7 +73,7 @@ class NavigationAgent:
         return self._command(goal_bearing)
 
     def observe(self, ranges: np.ndarray, angles: np.ndarray, goal_bearing: float,
-                goal_distance: float) -> Observation:
+                goal_distance: float) -> TaskObservation:
         """The part of a step that needs only the observation (no reward, no end flags): the next state, as the
         continuation of the episode, and for the learned policy its firing and Q̃(s', ·).
 
@@ -83,7 +84,7 @@ class NavigationAgent:
         if self.policy == "learned":
             evaluation = self.learner.evaluate(state)
             self.learner.q_values(evaluation)
-        return Observation(state, goal_bearing, evaluation)
+        return TaskObservation(state, goal_bearing, evaluation)
 
     def step(self, ranges: np.ndarray, angles: np.ndarray, goal_bearing: float, goal_distance: float,
              *, reward: float, terminated: bool, truncated: bool) -> tuple[float, float, float] | None:
@@ -92,7 +93,7 @@ class NavigationAgent:
         return self.step_observed(self.observe(ranges, angles, goal_bearing, goal_distance), reward=reward,
                                   terminated=terminated, truncated=truncated)
 
-    def step_observed(self, observation: Observation, *, reward: float, terminated: bool,
+    def step_observed(self, observation: TaskObservation, *, reward: float, terminated: bool,
                       truncated: bool) -> tuple[float, float, float] | None:
         """Finish a step from its :meth:`observe` result (made after the last command) and its reward and end flags.
 

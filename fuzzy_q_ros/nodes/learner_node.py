@@ -61,7 +61,7 @@ from std_msgs.msg import Float64MultiArray
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig
 from fuzzy_q_ros.core.threads import one_blas_thread
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.agent import Observation
+from fuzzy_q_ros.navigation.agent import TaskObservation
 from fuzzy_q_ros.navigation.lifecycle import LearnerSettings, RuleBaseLifecycle, learner_node_parameters
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.nodes.step_inputs import PendingStep, UnusableMessageError, decode_goal, decode_scan, decode_status
@@ -242,7 +242,7 @@ class LearnerNode(Node):
             self.take(min(complete), time.perf_counter())
 
     def process(self, scan: cv.Scan, goal: cv.Goal, status: cv.StepStatus,
-                observation: Observation | None = None) -> None:
+                observation: TaskObservation | None = None) -> None:
         """One paired step: start, learn/act or end an episode, and command the sim; ``observation`` is the
         agent's :meth:`~fuzzy_q_ros.navigation.agent.NavigationAgent.observe` of the step, made before the status
         arrived

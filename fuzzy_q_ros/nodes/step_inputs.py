@@ -10,7 +10,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import LaserScan
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.agent import Observation
+from fuzzy_q_ros.navigation.agent import TaskObservation
 from msg_tools import conversions as cv
 from sim_node.world_config import REWARD_LIMIT
 
@@ -24,7 +24,7 @@ class PendingStep:
     goal: cv.Goal | None = None
     status: cv.StepStatus | None = None
     observed_from: np.ndarray | None = None
-    observation: Observation | None = None
+    observation: TaskObservation | None = None
 
 
 class UnusableMessageError(FuzzyQError):
