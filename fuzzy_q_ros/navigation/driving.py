@@ -47,12 +47,12 @@ import numpy as np
 from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.checkpoints import load_learner
-from fuzzy_q_ros.navigation.defaults import POLICIES, ROBOT_NAMES
-from fuzzy_q_ros.navigation.evaluation import design_of, require_robot
+from fuzzy_q_ros.navigation.defaults import POLICIES
 from fuzzy_q_ros.navigation.state import PARTITION_FIELDS, TWO_PI, StateBuilder, StateDesign, wrap
-from sim_node.world import WorldConfig
+from fuzzy_q_ros.navigation.trained_task import design_of, require_robot
+from fuzzy_q_ros.task import CONTROL_PERIOD, GOAL_RADIUS, MAX_SPEED, MAX_YAW_RATE, ROBOTS
 
-DRIVES = ROBOT_NAMES
+DRIVES = ROBOTS
 """Command mappings: the omnidirectional robot of the paper (vx, vy), or a differential-drive robot (v, ω)."""
 FROM_SETTINGS = {"max_speed": "max_linear_speed", "robot": "drive", "max_yaw_rate": "max_angular_speed",
                  "control_period": "control_period"}
@@ -88,15 +88,15 @@ class DriveSettings:
     trigger: str = "timer"
     """``timer``: decide every ``control_period`` from the newest inputs; ``scan``: decide on every received scan
     (the sensor sets the rate; the timer still enforces the safety rules)."""
-    control_period: float = WorldConfig.control_period
+    control_period: float = CONTROL_PERIOD
     """Period of the decision timer on the node clock (s; sim time under ``use_sim_time``), > 0."""
     input_timeout: float = 0.5
     """A scan or odometry older than this (s, node clock) stops the robot, > 0."""
-    goal_tolerance: float = WorldConfig.goal_radius
+    goal_tolerance: float = GOAL_RADIUS
     """The goal is reached within this distance (m), >= 0."""
-    max_linear_speed: float = WorldConfig.max_speed
+    max_linear_speed: float = MAX_SPEED
     """The robot's largest linear speed (m/s), > 0: the speed of every action, and the clamp."""
-    max_angular_speed: float = WorldConfig.max_yaw_rate
+    max_angular_speed: float = MAX_YAW_RATE
     """The robot's largest yaw rate (rad/s), > 0."""
     unseen_clearance: float = 0.0
     """Clearance (m) of a sector that no measured beam covers, >= 0."""

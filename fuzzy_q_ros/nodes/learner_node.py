@@ -49,7 +49,6 @@ import functools
 import time
 from collections import Counter, deque
 from collections.abc import Callable
-from dataclasses import fields
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -58,12 +57,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
 
-from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig
 from fuzzy_q_ros.core.threads import one_blas_thread
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.agent import TaskObservation
-from fuzzy_q_ros.navigation.lifecycle import LearnerSettings, RuleBaseLifecycle, learner_node_parameters
-from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.navigation.lifecycle import (
+    RECIPE_PARAMETERS,
+    RuleBaseLifecycle,
+    learner_node_parameters,
+    learner_options,
+)
 from fuzzy_q_ros.nodes.step_inputs import PendingStep, UnusableMessageError, decode_goal, decode_scan, decode_status
 from msg_tools import conversions as cv
 from msg_tools import hot_path, rejections
@@ -78,22 +80,15 @@ RESYNC_AFTER_S = 1.0
 the diagnostics rate); long against a lockstep step, so a forged later step is never answered while the sim runs."""
 
 
-def _group(cls: type, values: dict[str, object]) -> dict[str, object]:
-    """The values of the fields of dataclass ``cls``."""
-    return {field.name: values[field.name] for field in fields(cls)}
-
-
 class LearnerNode(Node):
     """Pairs the step topics, drives the :class:`RuleBaseLifecycle`, publishes commands, episodes, reductions and
     diagnostics."""
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        values = declare_all(self, learner_node_parameters())
+        values = declare_all(self, learner_node_parameters(), unset=RECIPE_PARAMETERS)
         try:
-            settings = LearnerSettings(**_group(LearnerSettings, values))
-            design = StateDesign(**_group(StateDesign, values))
-            fql = FQLConfig(**_group(FQLConfig, values))
+            settings, design, fql = learner_options(values)
             self.lifecycle = RuleBaseLifecycle(settings, design, fql)
         except FuzzyQError as error:
             raise FuzzyQError(f"parameter {str(error).removeprefix('StateDesign.').removeprefix('FQLConfig.')}") \
@@ -130,6 +125,13 @@ class LearnerNode(Node):
         self.get_logger().info(
             f"{settings.mode} mode on a {vf.checkpoint_kind} rule base ({type(vf).__name__}), state N = "
             f"{design.n_dimensions}, U = {design.actions}, global step {self.lifecycle.learner.global_step}"
+        )
+        config = self.lifecycle.learner.config
+        self.get_logger().info(
+            f"step size {config.step_size:g} ({config.step_size_schedule}, exponent {config.step_size_exponent:g}, "
+            f"horizon {config.step_size_horizon}), ranks {list(settings.reduction_ranks)}, growth threshold "
+            f"{settings.growth_threshold:g}; from the {settings.rule_base} recipe: "
+            f"{', '.join(name for name in RECIPE_PARAMETERS if values[name] is None) or 'none'}"
         )
 
     def reject(self, topic: str, reason: str, error: FuzzyQError | str) -> None:

@@ -11,8 +11,8 @@ from sensor_msgs.msg import LaserScan
 
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.agent import TaskObservation
+from fuzzy_q_ros.task import REWARD_LIMIT
 from msg_tools import conversions as cv
-from sim_node.world_config import REWARD_LIMIT
 
 
 @dataclass
@@ -47,7 +47,7 @@ def decode_goal(msg: LaserScan | bytes) -> cv.Goal:
 
 
 def decode_status(msg: DiagnosticArray | bytes) -> cv.StepStatus:
-    """A ``/fuzzy_q/step`` whose reward is within :data:`~sim_node.world_config.REWARD_LIMIT` in magnitude (beyond
+    """A ``/fuzzy_q/step`` whose reward is within :data:`~fuzzy_q_ros.task.REWARD_LIMIT` in magnitude (beyond
     it: ``reward out of range``; no world of a valid configuration gives one, and eq. 7 would carry it into Q)."""
     status = cv.decode_step(msg)
     if abs(status.reward) > REWARD_LIMIT:

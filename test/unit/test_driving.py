@@ -225,7 +225,7 @@ def test_the_state_design_comes_from_the_checkpoint() -> None:
     """``state_design: checkpoint`` (the default): the diff_drive design's sets from its rule base while every
     design parameter is at its default; the robot's own quantities stay the parameters'; a parameter set by hand
     that the checkpoint contradicts is refused, one that agrees is accepted."""
-    from fuzzy_q_ros.navigation.defaults import robot_settings
+    from fuzzy_q_ros.navigation.evaluation import robot_settings
 
     world, trained = robot_settings("diff_drive")
     learner = FuzzyQLearner(trained.rule_base(), FQLConfig())
@@ -282,7 +282,7 @@ def test_diff_drive_same_commands_as_the_lockstep_agent_on_the_simulators_observ
     -inf below range_min), the pose and goal as odometry and a goal pose; the learner's greedy NavigationAgent on
     the same scan as the learner node decodes it (-inf read as range_min, +inf as range_max). Same random rule base
     of the robot's design: the same action and (v, 0, ω) command at every step, the robot driven by them."""
-    from fuzzy_q_ros.navigation.defaults import robot_settings
+    from fuzzy_q_ros.navigation.evaluation import robot_settings
 
     config, design = robot_settings("diff_drive")
     learner = FuzzyQLearner(design.rule_base(), FQLConfig(seed=4))

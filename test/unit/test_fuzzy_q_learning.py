@@ -91,7 +91,8 @@ def test_learning_converges_to_value_iteration_q_star() -> None:
     q_star = value_iteration(next_state, reward, terminal, gamma)
     rule_base = grid_rule_base(rng, n_actions)
     rule_base.q[...] = 0.0
-    config = FQLConfig(step_size_schedule="constant", discount=gamma, step_size=0.5, epsilon_start=1.0, epsilon_end=1.0, seed=3)
+    config = FQLConfig(step_size_schedule="constant", discount=gamma, step_size=0.5, epsilon_start=1.0,
+                       epsilon_end=1.0, seed=3)
     learner = FuzzyQLearner(rule_base, config)
     state = int(rng.integers(n_states))
     for step in range(30_000):
@@ -143,8 +144,8 @@ def test_watkins_traces_match_a_tabular_q_lambda_oracle() -> None:
     rule_base = grid_rule_base(rng)
     oracle = rule_base.q.reshape(12, 3).copy()
     traces = np.zeros_like(oracle)
-    config = FQLConfig(step_size_schedule="constant", discount=gamma, step_size=alpha, trace_decay=lam, trace_cutoff=0.0, epsilon_start=0.3,
-                       epsilon_end=0.3, seed=2)
+    config = FQLConfig(step_size_schedule="constant", discount=gamma, step_size=alpha, trace_decay=lam,
+                       trace_cutoff=0.0, epsilon_start=0.3, epsilon_end=0.3, seed=2)
     learner = FuzzyQLearner(rule_base, config)
     state, cuts = int(rng.integers(12)), 0
     action = learner.act(core(state))
@@ -167,8 +168,8 @@ def test_watkins_traces_match_a_tabular_q_lambda_oracle() -> None:
 
 def test_traces_propagate_a_terminal_reward_down_a_chain() -> None:
     rule_base = RuleBase([RuspiniPartition.uniform(0.0, 4.0, 5)], RuspiniPartition([0.0, 1.0]))
-    learner = FuzzyQLearner(rule_base, FQLConfig(step_size_schedule="constant", discount=0.9, step_size=0.5, trace_decay=0.5, trace_cutoff=0.0,
-                                                 epsilon_start=0.0, epsilon_end=0.0))
+    learner = FuzzyQLearner(rule_base, FQLConfig(step_size_schedule="constant", discount=0.9, step_size=0.5,
+                                                 trace_decay=0.5, trace_cutoff=0.0, epsilon_start=0.0, epsilon_end=0.0))
     for k in range(4):
         assert learner.act(np.array([float(k)])) == 0
         learner.learn(np.array([float(k)]), 0, 1.0 if k == 3 else 0.0, np.array([k + 1.0]), terminated=k == 3)

@@ -11,9 +11,10 @@ import pytest
 
 from fuzzy_q_ros.cli.commands.train import DESIGN_PARAMETERS, node_parameters
 from fuzzy_q_ros.cli.main import build_parser
+from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig
 from fuzzy_q_ros.navigation.defaults import ADAPTIVE_MAX_PARAMETERS
 from fuzzy_q_ros.navigation.designs import RECIPES, design_named
-from fuzzy_q_ros.navigation.lifecycle import learner_node_parameters
+from fuzzy_q_ros.navigation.lifecycle import RECIPE_PARAMETERS, learner_node_parameters, learner_options
 
 
 def learner(*args: str) -> dict:
@@ -31,14 +32,19 @@ def test_a_named_design_sets_the_learner_nodes_design_parameters() -> None:
         "memory_centres": list(expected.memory_centres), "actions": 32}
     assert set(dense) <= set(learner_node_parameters()), "only declared parameters"
     assert dense["rule_base"] == "reduced_adaptive" and "reduce_after_steps" not in dense, "from scratch (0)"
-    assert {name: dense[name] for name in RECIPES["dense"].step_size_parameters()} == \
-        RECIPES["dense"].step_size_parameters(), "the recipe's step size, with no per-rule counts"
-    assert dense["reduction_ranks"] == list(RECIPES["dense"].ranks), "the design's recipe"
-    assert dense["growth_threshold"] == 0.01 and dense["max_parameters"] == ADAPTIVE_MAX_PARAMETERS
+    assert not set(RECIPE_PARAMETERS) - {"growth_threshold"} & set(dense), \
+        "the recipe is the learner's own (its lifecycle), not the CLI's"
+    assert dense["growth_threshold"] == 0.01 and "max_parameters" not in dense
+    options = learner_options(dense)
+    assert options.fql.step_size == RECIPES["dense"].step_size
+    assert options.settings.reduction_ranks == RECIPES["dense"].ranks
+    assert options.settings.max_parameters == ADAPTIVE_MAX_PARAMETERS
     default = learner()
     assert not set(DESIGN_PARAMETERS) & set(default), "without --design the node keeps its own design"
-    assert "step_size_schedule" not in default and "max_parameters" not in default
-    assert learner("--rule-base", "reduced")["step_size_schedule"] == RECIPES["default"].step_size_schedule
+    assert not set(RECIPE_PARAMETERS) & set(default) and "max_parameters" not in default
+    reduced = learner("--rule-base", "reduced")
+    assert learner_options(reduced).fql.step_size_exponent == RECIPES["default"].step_size_exponent
+    assert learner_options(default).fql.step_size_exponent == FQLConfig().step_size_exponent
 
 
 @pytest.mark.parametrize(("args", "message"), [

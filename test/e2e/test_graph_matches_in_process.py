@@ -1,0 +1,74 @@
+"""The graph and the in-process trainer build the same learner from the same options: ``fuzzy_q train`` through the
+three-node graph and :func:`fuzzy_q_ros.navigation.training.train` in this process, from one seed and step budget,
+end with the same rule base, for every form (full, reduced, reduced from scratch with fixed ranks and with growth).
+The learner node takes its form's recipe itself (:func:`fuzzy_q_ros.navigation.lifecycle.form_recipe`), so a
+recipe applied by one path and not the other shows here as different rule bases.
+
+The graph's LaserScans carry float32 and the in-process world float64: the rule bases agree to float32 precision,
+except that a goal bearing rounded across the ±π wrap can move a visit of the memory dimension between its sets at
+-π and π (the same heading, at the two ends of its partition) in the reduced forms' visit model; the test allows that
+move and nothing else."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
+
+from fuzzy_q_ros.core.checkpoint import load_learner, save_learner
+from fuzzy_q_ros.navigation.training import TrainConfig, train
+
+pytestmark = pytest.mark.slow
+STEPS = 1500
+SEED = 11
+FORMS = {
+    "full": ("full", {}),
+    "reduced": ("reduced", {}),
+    "scratch": ("reduced_adaptive", {}),
+    "scratch_growing": ("reduced_adaptive", {"growth_threshold": 0.02}),
+}
+"""Test id -> (rule base, learner parameters given to both paths)."""
+
+
+def _arrays(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as stored:
+        return {name: stored[name] for name in stored.files if name != "_meta"}
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("form", sorted(FORMS))
+def test_graph_and_in_process_training_learn_the_same_rule_base(form: str, tmp_path: Path) -> None:
+    rule_base, parameters = FORMS[form]
+    options = [f"--{name.replace('_', '-')}={value}" for name, value in parameters.items()]
+    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(tmp_path / "graph"),
+                           "--steps", str(STEPS), "--seed", str(SEED), "--rule-base", rule_base, *options,
+                           "--eval-episodes", "0", "--max-minutes", "0", "--json"],
+                          capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr[-3000:]
+    summary = json.loads(done.stdout)
+    graph = load_learner(tmp_path / "graph" / "checkpoint.npz")
+
+    local = train(TrainConfig(steps=STEPS, seed=SEED, rule_base=rule_base, parameters=parameters)).learner
+    save_learner(tmp_path / "local.npz", local)
+
+    assert (graph.global_step, graph.episode) == (local.global_step, local.episode) == (
+        summary["totals"]["steps"], summary["totals"]["episodes"])
+    assert graph.config == local.config, "the same hyper-parameters, the form's recipe on both paths"
+    assert type(graph.value_function) is type(local.value_function)
+    assert getattr(graph.value_function, "ranks", None) == getattr(local.value_function, "ranks", None)
+    ours, theirs = _arrays(tmp_path / "graph" / "checkpoint.npz"), _arrays(tmp_path / "local.npz")
+    assert sorted(ours) == sorted(theirs)
+    memory = f"visit_marginal_{len(graph.value_function.partitions) - 1}"
+    differ = sorted(name for name in ours if not np.allclose(ours[name], theirs[name], rtol=1e-5, atol=1e-7))
+    assert set(differ) <= {memory}, f"arrays that differ: {differ}"
+    if differ:
+        moved = ours[memory] - theirs[memory]
+        assert ours[memory].sum() == pytest.approx(theirs[memory].sum()), "the same visits in all"
+        assert np.allclose(moved[1:-1], 0.0, atol=1e-6) and moved[0] == pytest.approx(-moved[-1]), \
+            "only between the memory sets at -π and π, the same heading"
