@@ -256,12 +256,16 @@ def read_twist_stamped(data: bytes) -> TwistStampedFields:
     return TwistStampedFields(sec, nanosec, frame_id, values[:3], values[3:])
 
 
-def read_diagnostic_array(data: bytes) -> DiagnosticArrayFields:
-    """A serialized DiagnosticArray as its fields."""
+def read_diagnostic_array(data: bytes, max_statuses: int | None = None) -> DiagnosticArrayFields:
+    """A serialized DiagnosticArray as its fields; with ``max_statuses``, an array of more statuses is refused from
+    its count, before any status is read (a hostile array costs O(1) to refuse)."""
     reader = _Reader(data, "DiagnosticArray")
     sec, nanosec, frame_id = reader.stamp_and_frame()
+    count = reader.count(1)
+    if max_statuses is not None and count > max_statuses:
+        raise MalformedMessageError(f"a DiagnosticArray of {count} statuses (at most {max_statuses} are read)")
     status = []
-    for _ in range(reader.count(1)):
+    for _ in range(count):
         (level,) = reader.unpack("B", 1)
         name, message, hardware_id = reader.strings(3)
         texts = reader.strings(2 * reader.count(8))

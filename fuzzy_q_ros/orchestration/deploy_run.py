@@ -81,12 +81,13 @@ def run_deploy(config: DeployConfig, out: Path) -> DeployResult:
     received: Counter[str] = Counter()
     with private_node("fuzzy_q_deploy") as (lease, node, executor):
 
-        def on_diagnostics(msg: DiagnosticArray) -> None:
-            for name, values in own_counters(msg, frozenset(NODES), ignored).items():
+        def on_diagnostics(data: bytes) -> None:
+            for name, values in own_counters(data, frozenset(NODES), None, ignored, counters).items():
                 counters[name] = values
                 received[name] += 1
 
-        node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, on_diagnostics, cv.DIAGNOSTICS_QOS)
+        node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, on_diagnostics, cv.DIAGNOSTICS_QOS,
+                                 raw=True)
         graph = Graph(node_specs(config), out, {**lease.env(), "PYTHONUNBUFFERED": "1"})
         began = time.monotonic()
         try:

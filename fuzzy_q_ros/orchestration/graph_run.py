@@ -22,8 +22,13 @@ dead pair learned after the checkpoint is lost: its episode reports are taken of
 kept in :attr:`RunRecord.events`. A node that exits with status 2 refused its parameters and would refuse them again:
 it ends the run at once.
 
-This process reads only the statuses of its own nodes on ``/diagnostics`` (by name); any other DiagnosticArray on
-the domain (a battery status, a malformed counter) is counted and ignored, never fatal.
+This process reads only the statuses of its own nodes on ``/diagnostics``: each node it starts gets a secret run
+token in its environment (:data:`msg_tools.conversions.reports.RUN_TOKEN_ENV`) and carries it in the
+``hardware_id`` of its counters, so a status is taken only when it has one of the graph's names *and* the token. Any
+other status on the domain (a battery status, another graph's ``sim_node``), a count that is not an integer in
+``[0, 2**53]``, a counter lower than the same incarnation reported before (:func:`own_counters`) and an array of more
+than :data:`MAX_STATUSES` statuses (refused from its count, before any status is decoded) are counted in
+``RunRecord.ignored`` and skipped, never fatal.
 
 With ``bag`` the run's topics are recorded into a rosbag2 bag (MCAP) by a recorder process
 (:func:`fuzzy_q_ros.nodes.bag_recorder.main`, placed with the monitor, off the lockstep pair's CPU), which takes the
@@ -35,7 +40,9 @@ bag holds every message from the first step.
 
 from __future__ import annotations
 
+import hmac
 import json
+import secrets
 import sys
 import time
 from collections import Counter
@@ -52,7 +59,9 @@ from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.orchestration.launcher import Graph, NodeExitedError, NodeSpec, describe_exit, lockstep_placement
 from fuzzy_q_ros.orchestration.private_node import private_node
 from fuzzy_q_ros.orchestration.recording_repair import Repair
+from msg_tools import cdr
 from msg_tools import conversions as cv
+from msg_tools.conversions.reports import RUN_TOKEN_ENV
 
 PROGRESS_PERIOD_S = 1.0
 STALL_TIMEOUT_S = 60.0
@@ -72,6 +81,8 @@ BAG_RECORDER = "bag_recorder"
 BAG_RECORDER_MODULE = "fuzzy_q_ros.nodes.bag_recorder"
 SIM_TOPICS = (cv.SCAN_TOPIC, cv.GOAL_TOPIC, cv.STEP_TOPIC, cv.POSE_TOPIC, cv.SCAN_SAMPLED_TOPIC, cv.ARENA_TOPIC)
 """The sim's topics the recorder must have matched before the learner starts."""
+MAX_STATUSES = 16
+"""Statuses read from one ``/diagnostics`` array: every node of the graph publishes one per array."""
 RESTART_SEED_STRIDE = 2**32
 """The seed of the sim's ``r``-th restart is ``seed + r * RESTART_SEED_STRIDE`` (:func:`restart_seed`)."""
 
@@ -164,18 +175,42 @@ class RunRecord:
         return self.budget_at is not None and self.received.get("sim_node", 0) >= self.budget_at + SETTLE_DIAGNOSTICS
 
 
-def own_counters(msg: DiagnosticArray, names: frozenset[str], ignored: Counter[str]) -> dict[str, dict[str, int]]:
-    """The counters of the statuses of ``msg`` named after one of ``names``; every other status (another
-    publisher's, or one of ours whose values are not integers) is counted in ``ignored`` and skipped."""
+def is_gauge(key: str) -> bool:
+    """Whether counter ``key`` is a level that may go down (a queue length, a latency percentile, matched
+    publishers) rather than a count that only grows within one incarnation of a node."""
+    return key == "pending" or key.startswith("publishers ") or key.endswith(("_p50", "_p99"))
+
+
+def own_counters(data: bytes, names: frozenset[str], token: str | None, ignored: Counter[str],
+                 latest: Mapping[str, Mapping[str, int]]) -> dict[str, dict[str, int]]:
+    """The counters of the statuses of the serialized DiagnosticArray ``data`` that one of this run's nodes sent:
+    named after one of ``names`` and carrying the run's ``token`` as ``hardware_id`` (``None``: a graph whose nodes
+    do not all carry it, the deploy run's policy_node naming its drive there), every value a count in ``[0, 2**53]``,
+    no count (:func:`is_gauge` aside) below the node's ``latest`` one. Everything else (an array of more than
+    :data:`MAX_STATUSES` statuses, another publisher's status whatever its name, a malformed or regressing one of
+    ours) is counted in ``ignored`` and skipped."""
+    try:
+        fields = cdr.read_diagnostic_array(data, MAX_STATUSES)
+    except FuzzyQError:
+        ignored["/diagnostics: malformed or oversized array"] += 1
+        return {}
+    expected = None if token is None else token.encode()
     found = {}
-    for status in msg.status:
-        if status.name not in names:
+    for status in fields.status:
+        if status.name not in names or (
+                expected is not None and not hmac.compare_digest(status.hardware_id.encode(), expected)):
             ignored["/diagnostics: foreign status"] += 1
             continue
         try:
-            found[status.name] = {kv.key: cv.parse_value(int, kv.key, kv.value) for kv in status.values}
+            counters = {key: cv.parse_count(key, value) for key, value in status.values}
         except FuzzyQError:
             ignored["/diagnostics: malformed counters"] += 1
+            continue
+        before = latest.get(status.name, {})
+        if any(counters.get(key, 0) < count for key, count in before.items() if not is_gauge(key)):
+            ignored["/diagnostics: regressing counters"] += 1
+            continue
+        found[status.name] = counters
     return found
 
 
@@ -372,13 +407,15 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
             for result in results:
                 record.on_episode(result, time.monotonic() - began)
 
-        def on_diagnostics(msg: DiagnosticArray) -> None:
-            for name, counters in own_counters(msg, names, record.ignored).items():
+        token = secrets.token_hex(16)
+
+        def on_diagnostics(data: bytes) -> None:
+            for name, counters in own_counters(data, names, token, record.ignored, record.counters).items():
                 record.on_counters(name, counters)
 
         node.create_subscription(DiagnosticArray, cv.EPISODE_TOPIC, on_episode, cv.STATE_QOS)
-        node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, on_diagnostics, cv.DIAGNOSTICS_QOS)
-        graph = Graph(specs, out, {**lease.env(), "PYTHONUNBUFFERED": "1"}, record.placement)
+        node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, on_diagnostics, cv.DIAGNOSTICS_QOS, raw=True)
+        graph = Graph(specs, out, {**lease.env(), RUN_TOKEN_ENV: token, "PYTHONUNBUFFERED": "1"}, record.placement)
         supervisor = Supervisor(graph, record, executor, out, parameters=parameters, restarts=restarts,
                                 recorders=len(recorders))
         shown = began

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import array
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -212,11 +213,21 @@ def decode_reduction(msg: DiagnosticArray) -> ReductionInfo:
     )
 
 
+RUN_TOKEN_ENV = "FUZZY_Q_RUN_TOKEN"
+"""The environment variable through which ``fuzzy_q train`` gives each node it starts the run's secret token."""
+
+
 def encode_counters(name: str, counters: Mapping[str, int], stamp_ns: int, message: str = "") -> DiagnosticArray:
-    """A node's counters (e.g. rejected messages per reason) as a ``/diagnostics`` DiagnosticArray."""
+    """A node's counters (e.g. rejected messages per reason) as a ``/diagnostics`` DiagnosticArray.
+
+    The status's ``hardware_id`` is the run token of :data:`RUN_TOKEN_ENV` (empty outside a training run): the
+    training process takes counters only from statuses that carry its own token, so a graph it did not start cannot
+    pass for one of its nodes by name. The token is in the environment, which only this user can read, not on the
+    command line, which every user of the host can."""
     msg = DiagnosticArray()
     msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.status = [DiagnosticStatus(name=name, message=message, values=key_values(dict(counters)))]
+    msg.status = [DiagnosticStatus(name=name, message=message, hardware_id=os.environ.get(RUN_TOKEN_ENV, ""),
+                                   values=key_values(dict(counters)))]
     return msg
 
 
