@@ -4,7 +4,8 @@
 
 The decoders keep what the robot sent (REP 117 range values ±inf and NaN stay as they are; frames are returned
 for the caller to check) and refuse only what cannot be read: a message of the wrong type, non-finite angle fields,
-a pose that is not finite, an orientation that is no rotation. Planar poses: REP 103 axes, yaw from the quaternion.
+a pose that is not finite, an orientation that is no rotation. Planar poses: :class:`fuzzy_q_ros.geometry.PlanarPose`
+(REP 103 axes, yaw from the quaternion) with their stamp and frame as :class:`fuzzy_q_ros.geometry.StampedPose`.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import LaserScan
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.geometry import PlanarPose, StampedPose
 from msg_tools.beams import read_beams
 
 SCAN_TOPIC = "/scan"
@@ -63,16 +65,6 @@ class ScanArrays(NamedTuple):
     range_max: float
     stamp_ns: int
     frame_id: str
-
-
-class PlanarPose(NamedTuple):
-    """A pose projected on the plane: ``x``, ``y`` (m), ``yaw`` (rad, about +z) in ``frame_id``."""
-
-    x: float
-    y: float
-    yaw: float
-    frame_id: str
-    stamp_ns: int
 
 
 def _ns(stamp: Time) -> int:
@@ -138,18 +130,18 @@ def encode_laser_scan(ranges: ArrayLike, *, angle_min: float, angle_increment: f
     return msg
 
 
-def _planar(position: object, orientation: Quaternion, frame_id: str, stamp: Time) -> PlanarPose:
+def _planar(position: object, orientation: Quaternion, frame_id: str, stamp: Time) -> StampedPose:
     x, y = float(position.x), float(position.y)
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(position.z)):
         raise FuzzyQError(f"position ({x}, {y}, {position.z}) must be finite")
     if max(abs(x), abs(y)) > MAX_COORDINATE:
         raise FuzzyQError(f"position ({x:.6g}, {y:.6g}) is farther than {MAX_COORDINATE:g} m from the origin")
-    return PlanarPose(x, y, yaw_of(orientation), frame_id, _ns(stamp))
+    return StampedPose(PlanarPose(x, y, yaw_of(orientation)), _ns(stamp), frame_id)
 
 
-def decode_odometry(msg: Odometry) -> PlanarPose:
-    """The robot's planar pose of an Odometry (``pose.pose`` in ``header.frame_id``); a position that is not finite
-    or beyond :data:`MAX_COORDINATE` -> FuzzyQError."""
+def decode_odometry(msg: Odometry) -> StampedPose:
+    """The robot's planar pose of an Odometry (``pose.pose``) in ``header.frame_id`` at its stamp; a position that is
+    not finite or beyond :data:`MAX_COORDINATE` -> FuzzyQError."""
     if not isinstance(msg, Odometry):
         raise FuzzyQError(f"expected a nav_msgs/Odometry, got {type(msg).__name__}")
     pose = msg.pose.pose
@@ -175,8 +167,9 @@ def decode_odometry_twist(msg: Odometry) -> np.ndarray:
     return np.array((twist.linear.x, twist.linear.y, twist.angular.z))
 
 
-def decode_pose_stamped(msg: PoseStamped) -> PlanarPose:
-    """The planar pose of a PoseStamped (RViz2's "2D Goal Pose"); -> FuzzyQError if not finite."""
+def decode_pose_stamped(msg: PoseStamped) -> StampedPose:
+    """The planar pose of a PoseStamped (RViz2's "2D Goal Pose") in its frame at its stamp; -> FuzzyQError if not
+    finite."""
     if not isinstance(msg, PoseStamped):
         raise FuzzyQError(f"expected a geometry_msgs/PoseStamped, got {type(msg).__name__}")
     return _planar(msg.pose.position, msg.pose.orientation, msg.header.frame_id, msg.header.stamp)

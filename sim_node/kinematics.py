@@ -18,6 +18,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from fuzzy_q_ros.geometry import PlanarPose
+
 STRAIGHT_SWEEP = 1e-9
 """A unicycle step that turns by less than this (rad) is taken as its chord in :meth:`StepPath.distance_to` (the
 arc is then within ``length·1e-9/8`` of it; the centre of the arc would be numerically at infinity)."""
@@ -31,14 +33,6 @@ class Twist(NamedTuple):
     vy: float
     wz: float
     clamped: bool
-
-
-class Pose(NamedTuple):
-    """A planar pose in the world frame: ``x``, ``y`` (m) and ``yaw`` (rad, not wrapped)."""
-
-    x: float
-    y: float
-    yaw: float
 
 
 def limited(robot: str, vx: float, vy: float, wz: float, *, max_speed: float, max_yaw_rate: float) -> Twist:
@@ -63,7 +57,7 @@ class StepPath:
     """The path of the robot's centre over one step of ``duration`` s from ``start`` under ``twist`` (a command
     within the limits), for the ``unicycle`` (diff_drive) or the omni robot (module docstring)."""
 
-    start: Pose
+    start: PlanarPose
     twist: Twist
     duration: float
     unicycle: bool
@@ -73,7 +67,7 @@ class StepPath:
         """Length of the path of the centre over the whole step (m)."""
         return (abs(self.twist.vx) if self.unicycle else math.hypot(self.twist.vx, self.twist.vy)) * self.duration
 
-    def at(self, fraction: float) -> Pose:
+    def at(self, fraction: float) -> PlanarPose:
         """The pose after ``fraction`` (in [0, 1]) of the step."""
         x, y, yaw = self.start
         vx, _, wz, _ = self.twist
@@ -81,9 +75,9 @@ class StepPath:
         if self.unicycle:
             half = 0.5 * wz * t
             chord = vx * t * (math.sin(half) / half if half else 1.0)
-            return Pose(x + chord * math.cos(yaw + half), y + chord * math.sin(yaw + half), yaw + wz * t)
+            return PlanarPose(x + chord * math.cos(yaw + half), y + chord * math.sin(yaw + half), yaw + wz * t)
         dx, dy = self._displacement()
-        return Pose(x + fraction * dx, y + fraction * dy, yaw + wz * self.duration * fraction)
+        return PlanarPose(x + fraction * dx, y + fraction * dy, yaw + wz * self.duration * fraction)
 
     def distance_to(self, px: float, py: float) -> float:
         """Least distance from the point ``(px, py)`` to the path of the whole step (m): to the segment, or to the

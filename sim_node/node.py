@@ -76,12 +76,13 @@ from std_msgs.msg import UInt64
 from visualization_msgs.msg import MarkerArray
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.geometry import PlanarPose
 from msg_tools import conversions as cv
 from msg_tools import hot_path
 from msg_tools import standard as st
 from msg_tools.parameters import declare_all
 from sim_node.layouts import Layout
-from sim_node.odometry import ZERO_TWIST, BodyTwist, PlanarPose, body_twist
+from sim_node.odometry import ZERO_TWIST, BodyTwist, body_twist
 from sim_node.world import OBSTACLE_HEIGHT, CommandRejectedError, World, WorldConfig, WorldObservation, checked_velocity
 
 MODES = ("lockstep", "realtime")

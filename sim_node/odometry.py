@@ -14,16 +14,9 @@ import math
 from typing import NamedTuple
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.geometry import PlanarPose
 
 TWO_PI = 2.0 * math.pi
-
-
-class PlanarPose(NamedTuple):
-    """A robot pose in the world frame: ``x``, ``y`` (m) and ``yaw`` (rad)."""
-
-    x: float
-    y: float
-    yaw: float
 
 
 class BodyTwist(NamedTuple):

@@ -49,7 +49,8 @@ from typing import NamedTuple
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
-from sim_node.kinematics import Pose, StepPath, limited
+from fuzzy_q_ros.geometry import PlanarPose
+from sim_node.kinematics import StepPath, limited
 from sim_node.layouts import Layout, episode_layout
 from sim_node.world_config import COMMAND_LIMIT, TWO_PI, WorldConfig
 
@@ -209,7 +210,7 @@ class World:
         cfg = self.config
         twist = limited(cfg.robot, vx, vy, wz, max_speed=cfg.max_speed, max_yaw_rate=cfg.max_yaw_rate)
         x0, y0 = self._x, self._y
-        path = StepPath(Pose(x0, y0, self._yaw), twist, cfg.control_period, cfg.robot == "diff_drive")
+        path = StepPath(PlanarPose(x0, y0, self._yaw), twist, cfg.control_period, cfg.robot == "diff_drive")
         before = math.hypot(self._gx - x0, self._gy - y0)
         fraction = self._free_fraction(path)
         collided = fraction < 1.0

@@ -46,6 +46,7 @@ import numpy as np
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.geometry import PlanarPose
 from fuzzy_q_ros.navigation.checkpoints import load_learner
 from fuzzy_q_ros.navigation.defaults import POLICIES
 from fuzzy_q_ros.navigation.state import PARTITION_FIELDS, TWO_PI, StateBuilder, StateDesign, wrap
@@ -152,14 +153,6 @@ def split_parameters(values: dict[str, Any]) -> tuple[DriveSettings, StateDesign
                                               for name, setting in FROM_SETTINGS.items()})
 
 
-class Pose2D(NamedTuple):
-    """A planar pose in the odometry frame: ``x``, ``y`` (m) and ``yaw`` (rad)."""
-
-    x: float
-    y: float
-    yaw: float
-
-
 class RangeScan(NamedTuple):
     """A decoded laser scan: ``ranges`` (K,) finite m, ``measured`` (K,) bool (False where the beam is not a
     measurement, to be left out), beam i at ``angle_min + i·angle_increment`` rad in the scan frame."""
@@ -206,7 +199,7 @@ def measured_beams(scan: RangeScan, scan_yaw: float = 0.0) -> Beams:
     return Beams(ranges[keep], angles[keep])
 
 
-def goal_geometry(pose: Pose2D, goal_x: float, goal_y: float) -> GoalGeometry:
+def goal_geometry(pose: PlanarPose, goal_x: float, goal_y: float) -> GoalGeometry:
     """The goal ``(goal_x, goal_y)`` (odometry frame, m) seen from the robot at ``pose``."""
     dx, dy = goal_x - pose.x, goal_y - pose.y
     return GoalGeometry(float(wrap(math.atan2(dy, dx) - pose.yaw)), math.hypot(dx, dy))
@@ -304,7 +297,7 @@ class DrivingPolicy:
         self.reached = False
         self.builder.reset()
 
-    def status(self, now: float, scan_time: float | None, odom_time: float | None, pose: Pose2D | None) -> str:
+    def status(self, now: float, scan_time: float | None, odom_time: float | None, pose: PlanarPose | None) -> str:
         """The goal status at time ``now`` (s) with the receipt times (s, same clock) of the last scan and odometry
         and the last pose (:data:`GOAL_STATUSES`, module docstring); marks the goal reached once within
         ``goal_tolerance``."""
@@ -318,7 +311,7 @@ class DrivingPolicy:
             self.reached = True
         return "reached" if self.reached else "active"
 
-    def decide(self, scan: RangeScan, pose: Pose2D) -> Decision:
+    def decide(self, scan: RangeScan, pose: PlanarPose) -> Decision:
         """The greedy decision on one scan at one pose towards the current goal (a goal must be set)."""
         if self.goal is None:
             raise FuzzyQError("no goal to decide for")

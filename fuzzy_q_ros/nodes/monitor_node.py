@@ -31,6 +31,7 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.geometry import StampedPose
 from fuzzy_q_ros.recording import Rays, Recording
 from msg_tools import conversions as cv
 from msg_tools import hot_path
@@ -91,7 +92,7 @@ class MonitorNode(Node):
         """The sampled scans, keyed by their step's stamp."""
         self.goals: Recent[tuple[float, float]] = Recent()
         """The goal position (world frame, m) of each episode's arena, keyed by the reset stamp."""
-        self.pending: cv.Pose2D | None = None
+        self.pending: StampedPose | None = None
         self.sim_time_ns = 0
         """The newest sim-time stamp seen on any stamped topic: the time of messages that carry none (the
         singular values, a Float64MultiArray), since the learner publishes them at a step of the run."""
@@ -184,7 +185,7 @@ class MonitorNode(Node):
             return
         self.poses += 1
         self.sim_time_ns = max(self.sim_time_ns, pose.stamp_ns)
-        self.recording.add_trail_point(pose.stamp_ns, pose.x, pose.y)
+        self.recording.add_trail_point(pose.stamp_ns, pose.pose.x, pose.pose.y)
         if (self.poses - 1) % self.every_n:
             return
         if self.pending is not None:
@@ -204,12 +205,13 @@ class MonitorNode(Node):
             pose, self.pending = self.pending, None
             self.log_robot(pose, scan if scan.stamp_ns == pose.stamp_ns else None)
 
-    def log_robot(self, pose: cv.Pose2D, scan: cv.Scan | None) -> None:
-        """Draw the robot at ``pose`` with the rays of the scan of the same stamp (if one is at hand)."""
+    def log_robot(self, stamped: StampedPose, scan: cv.Scan | None) -> None:
+        """Draw the robot at the ``stamped`` pose with the rays of the scan of the same stamp (if one is at hand)."""
         self.pending = None
         rays = None if scan is None else Rays(scan.angles, scan.ranges, scan.returned)
-        self.recording.log_robot(pose.stamp_ns, x=pose.x, y=pose.y, yaw=pose.yaw, rays=rays,
-                                 goal=self.goal_at(pose.stamp_ns))
+        pose = stamped.pose
+        self.recording.log_robot(stamped.stamp_ns, x=pose.x, y=pose.y, yaw=pose.yaw, rays=rays,
+                                 goal=self.goal_at(stamped.stamp_ns))
         self.logged["robot_frames"] += 1
 
     def goal_at(self, stamp_ns: int) -> tuple[float, float] | None:

@@ -40,7 +40,8 @@ from std_msgs.msg import String
 
 from fuzzy_q_ros.core.threads import one_blas_thread
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.navigation.driving import DrivingPolicy, Pose2D, RangeScan, policy_node_parameters, split_parameters
+from fuzzy_q_ros.geometry import PlanarPose
+from fuzzy_q_ros.navigation.driving import DrivingPolicy, RangeScan, policy_node_parameters, split_parameters
 from msg_tools import conversions as cv
 from msg_tools import rejections
 from msg_tools import standard as st
@@ -69,7 +70,7 @@ class PolicyNode(Node):
         self.scan: RangeScan | None = None
         self.scan_time: float | None = None
         self.scan_received = 0.0
-        self.pose: Pose2D | None = None
+        self.pose: PlanarPose | None = None
         self.odom_time: float | None = None
         self.goal_status = ""
         self.moving = False
@@ -126,7 +127,7 @@ class PolicyNode(Node):
             self.reject(st.ODOM_TOPIC, "wrong frame", f"frame {pose.frame_id!r}, expected {self.settings.odom_frame!r}")
             return
         self.counters["odometry"] += 1
-        self.pose, self.odom_time = Pose2D(pose.x, pose.y, pose.yaw), self.now()
+        self.pose, self.odom_time = pose.pose, self.now()
 
     def on_goal(self, msg: PoseStamped) -> None:
         try:
@@ -138,9 +139,10 @@ class PolicyNode(Node):
             self.reject(st.GOAL_POSE_TOPIC, "wrong frame",
                         f"frame {goal.frame_id!r}, expected {self.settings.odom_frame!r} (no tf2 here)")
             return
-        self.policy.set_goal(goal.x, goal.y)
+        x, y, _ = goal.pose
+        self.policy.set_goal(x, y)
         self.counters["goals"] += 1
-        self.get_logger().info(f"new goal ({goal.x:.3f}, {goal.y:.3f}) in {goal.frame_id}", throttle_duration_sec=1.0)
+        self.get_logger().info(f"new goal ({x:.3f}, {y:.3f}) in {goal.frame_id}", throttle_duration_sec=1.0)
         self.control(decide=False)
 
     def on_timer(self) -> None:

@@ -43,7 +43,6 @@ from msg_tools.conversions.scan import (
 )
 from msg_tools.conversions.scene import (
     Arena,
-    Pose2D,
     decode_arena,
     decode_pose,
     encode_arena,
@@ -137,7 +136,6 @@ __all__ = [
     "Command",
     "EpisodeResult",
     "Goal",
-    "Pose2D",
     "ReductionInfo",
     "Scan",
     "StepStatus",

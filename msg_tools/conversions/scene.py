@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from visualization_msgs.msg import Marker, MarkerArray
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.geometry import PlanarPose, StampedPose
 from msg_tools.conversions.stamps import ns_to_stamp, stamp_to_ns
 from msg_tools.conversions.topics import WORLD_FRAME
 
@@ -28,15 +28,6 @@ def _bounded(what: str, values: np.ndarray | tuple) -> None:
         raise FuzzyQError(f"{what} must be finite and within +-{COORDINATE_LIMIT:g} m")
 
 
-class Pose2D(NamedTuple):
-    """A planar pose in the world frame: ``x``, ``y`` m, ``yaw`` rad."""
-
-    x: float
-    y: float
-    yaw: float
-    stamp_ns: int
-
-
 def encode_pose(x: float, y: float, yaw: float, stamp_ns: int, frame_id: str = WORLD_FRAME) -> PoseStamped:
     """A planar pose as a PoseStamped (z = 0, rotation about z by ``yaw``); non-finite -> FuzzyQError."""
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
@@ -49,14 +40,15 @@ def encode_pose(x: float, y: float, yaw: float, stamp_ns: int, frame_id: str = W
     return msg
 
 
-def decode_pose(msg: PoseStamped) -> Pose2D:
-    """A PoseStamped as a :class:`Pose2D` (yaw of the quaternion's rotation about z); non-finite -> FuzzyQError."""
+def decode_pose(msg: PoseStamped) -> StampedPose:
+    """A PoseStamped as the :class:`~fuzzy_q_ros.geometry.PlanarPose` it holds (yaw of the quaternion's rotation
+    about z) with its stamp and frame; non-finite -> FuzzyQError."""
     p, q = msg.pose.position, msg.pose.orientation
     yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
     if not (math.isfinite(p.x) and math.isfinite(p.y) and math.isfinite(yaw)):
         raise FuzzyQError(f"pose must be finite, got position ({p.x}, {p.y}), yaw {yaw}")
     _bounded("pose position", (p.x, p.y))
-    return Pose2D(p.x, p.y, yaw, stamp_to_ns(msg.header.stamp))
+    return StampedPose(PlanarPose(p.x, p.y, yaw), stamp_to_ns(msg.header.stamp), msg.header.frame_id)
 
 
 @dataclass(frozen=True)

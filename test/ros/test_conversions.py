@@ -316,8 +316,8 @@ def test_stamp_out_of_range_is_rejected(ns: int) -> None:
 @given(st.floats(-10, 10), st.floats(-10, 10), st.floats(-math.pi, math.pi, exclude_max=True))
 def test_pose_round_trip(x: float, y: float, yaw: float) -> None:
     pose = cv.decode_pose(wire(cv.encode_pose(x, y, yaw, 42)))
-    assert (pose.x, pose.y, pose.stamp_ns) == (x, y, 42)
-    assert math.remainder(pose.yaw - yaw, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+    assert (pose.pose.x, pose.pose.y, pose.stamp_ns) == (x, y, 42)
+    assert math.remainder(pose.pose.yaw - yaw, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
 
 
 def test_pose_rejections() -> None:

@@ -134,7 +134,7 @@ def test_lockstep_over_dds_pairs_every_step_and_rejects_non_finite(ros_context: 
         probe.commands.publish(twist(math.nan, n * PERIOD_NS))
         probe.wait(lambda: len(probe.messages["pose"]) >= n + 2, "the step of the rejected command")
         held, before = (cv.decode_pose(p) for p in probe.messages["pose"][-1:-3:-1])
-        assert (held.x, held.y) == (before.x, before.y) and held.stamp_ns == (n + 1) * PERIOD_NS
+        assert held.pose[:2] == before.pose[:2] and held.stamp_ns == (n + 1) * PERIOD_NS
 
         def counters() -> dict[str, int]:
             return cv.decode_counters(probe.messages["diag"][-1]).get("sim_node", {}) if probe.messages["diag"] else {}
@@ -227,7 +227,7 @@ def test_realtime_mode_steps_on_its_timer_holding_the_command_and_resets(ros_con
         probe.wait(lambda: len(probe.messages["pose"]) >= len(probe.messages["step"]), "the poses of those steps")
         assert outcomes()[outcomes().index("timeout") + 1] == "reset"
         steps = [cv.decode_step(m) for m in probe.messages["step"]]
-        poses = {pose.stamp_ns: (pose.x, pose.y) for pose in map(cv.decode_pose, probe.messages["pose"])}
+        poses = {pose.stamp_ns: pose.pose[:2] for pose in map(cv.decode_pose, probe.messages["pose"])}
         moves = [math.dist(poses[a.stamp_ns], poses[b.stamp_ns]) for a, b in itertools.pairwise(steps)
                  if b.outcome != "reset" and a.stamp_ns in poses and b.stamp_ns in poses]
         assert max(moves) == pytest.approx(0.5 * 0.02), "the held command moves the robot on every tick"

@@ -13,20 +13,21 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.geometry import PlanarPose
 from fuzzy_q_ros.navigation.defaults import ROBOT_DESIGNS
 from fuzzy_q_ros.navigation.evaluation import robot_settings
 from fuzzy_q_ros.navigation.state import StateBuilder, StateDesign, turn_then_drive
-from sim_node.kinematics import Pose, StepPath, limited
+from sim_node.kinematics import StepPath, limited
 from sim_node.layouts import Layout, Obstacle
 from sim_node.world import World
 from sim_node.world_config import ROBOT_PRESETS, WorldConfig, robot_world
 
 speeds = st.floats(-5.0, 5.0)
 rates = st.floats(-10.0, 10.0)
-poses = st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-math.pi, math.pi)).map(lambda p: Pose(*p))
+poses = st.builds(PlanarPose, st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-math.pi, math.pi))
 
 
-def unicycle(start: Pose, v: float, w: float, duration: float) -> StepPath:
+def unicycle(start: PlanarPose, v: float, w: float, duration: float) -> StepPath:
     return StepPath(start, limited("diff_drive", v, 0.0, w, max_speed=10.0, max_yaw_rate=20.0), duration, True)
 
 
@@ -43,7 +44,7 @@ def test_commands_are_limited_and_never_sideways(vx: float, vy: float, wz: float
 
 @settings(max_examples=100, deadline=None)
 @given(poses, speeds, rates, st.floats(0.05, 1.0), st.floats(0.0, 1.0))
-def test_the_arc_is_the_integral_of_driving_along_the_heading(start: Pose, v: float, w: float, duration: float,
+def test_the_arc_is_the_integral_of_driving_along_the_heading(start: PlanarPose, v: float, w: float, duration: float,
                                                               fraction: float) -> None:
     """An Euler integration of ẋ = v cos ψ, ẏ = v sin ψ, ψ̇ = ω in 2000 substeps (motion only along the heading)
     ends where :meth:`StepPath.at` says; the path is |v|·t long and its small steps have no sideways part."""
@@ -65,7 +66,7 @@ def test_the_arc_is_the_integral_of_driving_along_the_heading(start: Pose, v: fl
 @settings(max_examples=100, deadline=None)
 @given(poses, speeds, rates | st.floats(-1e-6, 1e-6), st.floats(0.05, 1.0),
        st.tuples(st.floats(-4.0, 4.0), st.floats(-4.0, 4.0)))
-def test_distance_to_the_path_is_the_least_over_its_points(start: Pose, v: float, w: float, duration: float,
+def test_distance_to_the_path_is_the_least_over_its_points(start: PlanarPose, v: float, w: float, duration: float,
                                                            point: tuple[float, float]) -> None:
     path = unicycle(start, v, w, duration)
     samples = [path.at(f) for f in np.linspace(0.0, 1.0, 2001)]
@@ -77,7 +78,7 @@ def test_distance_to_the_path_is_the_least_over_its_points(start: Pose, v: float
 def test_omni_commands_keep_their_direction() -> None:
     twist = limited("omni", 3.0, 4.0, -7.0, max_speed=2.5, max_yaw_rate=math.pi)
     assert (twist.vx, twist.vy, twist.wz, twist.clamped) == pytest.approx((1.5, 2.0, -math.pi, True))
-    path = StepPath(Pose(1.0, 2.0, math.pi / 2), twist, 0.1, False)
+    path = StepPath(PlanarPose(1.0, 2.0, math.pi / 2), twist, 0.1, False)
     assert path.at(1.0)[:2] == pytest.approx((1.0 - 0.2, 2.0 + 0.15))
 
 
@@ -91,7 +92,7 @@ def test_the_collision_sweep_follows_the_arc() -> None:
     """v = 1 m/s, ω = 2 rad/s for 1 s: an arc of radius 0.5 m whose middle is 0.23 m off the chord. A small
     obstacle on the middle of the arc stops the robot before it; the same obstacle on the chord's middle is missed
     (a straight sweep would do the opposite)."""
-    path = StepPath(Pose(0.0, 0.0, 0.0), limited("diff_drive", 1.0, 0.0, 2.0, max_speed=1.0, max_yaw_rate=2.84),
+    path = StepPath(PlanarPose(0.0, 0.0, 0.0), limited("diff_drive", 1.0, 0.0, 2.0, max_speed=1.0, max_yaw_rate=2.84),
                     1.0, True)
     middle, end = path.at(0.5), path.at(1.0)
     chord_middle = (end.x / 2.0, end.y / 2.0)
@@ -110,7 +111,7 @@ def test_the_collision_sweep_follows_the_arc() -> None:
 
 
 def test_the_goal_is_reached_on_the_arc_not_the_chord() -> None:
-    path = StepPath(Pose(0.0, 0.0, 0.0), limited("diff_drive", 1.0, 0.0, 2.0, max_speed=1.0, max_yaw_rate=2.84),
+    path = StepPath(PlanarPose(0.0, 0.0, 0.0), limited("diff_drive", 1.0, 0.0, 2.0, max_speed=1.0, max_yaw_rate=2.84),
                     1.0, True)
     middle, end = path.at(0.5), path.at(1.0)
     with arc_world((), (middle.x, middle.y)) as world:

@@ -18,12 +18,12 @@ from test_state import bearing_strategy, oracle
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.geometry import PlanarPose
 from fuzzy_q_ros.navigation.agent import NavigationAgent
 from fuzzy_q_ros.navigation.driving import (
     Beams,
     DriveSettings,
     DrivingPolicy,
-    Pose2D,
     RangeScan,
     clamp_command,
     goal_geometry,
@@ -143,13 +143,13 @@ def test_rep_117_values() -> None:
 @settings(max_examples=100, deadline=None)
 @given(st.floats(-5, 5), st.floats(-5, 5), st.floats(-math.pi, math.pi), st.floats(-5, 5), st.floats(-5, 5))
 def test_goal_geometry_in_the_robot_frame(x: float, y: float, yaw: float, gx: float, gy: float) -> None:
-    goal = goal_geometry(Pose2D(x, y, yaw), gx, gy)
+    goal = goal_geometry(PlanarPose(x, y, yaw), gx, gy)
     assert goal.distance == pytest.approx(math.hypot(gx - x, gy - y))
     assert -math.pi <= goal.bearing < math.pi
     if goal.distance > 1e-6:
         ahead = (x + goal.distance * math.cos(yaw + goal.bearing), y + goal.distance * math.sin(yaw + goal.bearing))
         assert ahead == pytest.approx((gx, gy), abs=1e-9)
-    assert goal_geometry(Pose2D(0.0, 0.0, math.pi / 2), 0.0, 2.0) == pytest.approx((0.0, 2.0))
+    assert goal_geometry(PlanarPose(0.0, 0.0, math.pi / 2), 0.0, 2.0) == pytest.approx((0.0, 2.0))
 
 
 @settings(max_examples=200, deadline=None)
@@ -180,7 +180,7 @@ def test_commands_stay_within_the_robot_limits(heading: float, drive: str, linea
 
 def test_status_idle_stale_active_reached() -> None:
     policy = DrivingPolicy(DriveSettings(policy="straight", input_timeout=0.5, goal_tolerance=0.3), StateDesign())
-    pose = Pose2D(0.0, 0.0, 0.0)
+    pose = PlanarPose(0.0, 0.0, 0.0)
     assert policy.status(10.0, 10.0, 10.0, pose) == "idle"
     with pytest.raises(FuzzyQError, match="no goal"):
         policy.decide(ring(np.ones(16)), pose)
@@ -189,7 +189,7 @@ def test_status_idle_stale_active_reached() -> None:
     assert policy.status(10.0, 9.4, 10.0, pose) == "stale_input", "scan too old"
     assert policy.status(10.0, 10.0, 9.49, pose) == "stale_input", "odometry too old"
     assert policy.status(10.0, 9.5, 9.5, pose) == "active"
-    assert policy.status(10.0, 10.0, 10.0, Pose2D(1.75, 0.1, 1.0)) == "reached"
+    assert policy.status(10.0, 10.0, 10.0, PlanarPose(1.75, 0.1, 1.0)) == "reached"
     assert policy.status(10.0, 10.0, 10.0, pose) == "reached", "reached stays reached until a new goal"
     assert policy.status(20.0, 10.0, 10.0, pose) == "stale_input", "stale input still stops a reached robot"
     policy.set_goal(-3.0, 0.0)
@@ -263,7 +263,7 @@ def test_same_commands_as_the_lockstep_agent_on_the_simulators_observations() ->
             for _ in range(60):
                 scan = sent(obs.scan_ranges.astype(np.float32).astype(float), -math.pi,
                                  2 * math.pi / config.num_rays, 0.0, config.ray_range)
-                decision = policy.decide(scan, Pose2D(*obs.pose))
+                decision = policy.decide(scan, PlanarPose(*obs.pose))
                 assert decision.action == agent.action
                 assert decision.command == pytest.approx(expected, abs=1e-12)
                 steps += 1
@@ -309,7 +309,7 @@ def test_diff_drive_same_commands_as_the_lockstep_agent_on_the_simulators_observ
             for _ in range(80):
                 wire = obs.scan_ranges.astype(np.float32).astype(float)
                 decision = policy.decide(sent(wire, -math.pi, 2 * math.pi / config.num_rays, range_min,
-                                                   range_max), Pose2D(*obs.pose))
+                                                   range_max), PlanarPose(*obs.pose))
                 assert decision.action == agent.action
                 assert decision.command == pytest.approx(expected, abs=1e-12)
                 assert decision.command[1] == 0.0
@@ -349,4 +349,4 @@ def test_a_reduced_checkpoint_drives_as_the_lockstep_agent_on_it(tmp_path: Path)
             policy.set_goal(*world.goal)
             expected = agent.start(obs.ranges, obs.angles, obs.goal_bearing, obs.goal_distance)
             scan = sent(obs.scan_ranges, -math.pi, 2 * math.pi / config.num_rays, 0.0, config.ray_range)
-            assert policy.decide(scan, Pose2D(*obs.pose)).command == pytest.approx(expected, abs=1e-12)
+            assert policy.decide(scan, PlanarPose(*obs.pose)).command == pytest.approx(expected, abs=1e-12)

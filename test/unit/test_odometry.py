@@ -8,7 +8,8 @@ import math
 import pytest
 
 from fuzzy_q_ros.errors import FuzzyQError
-from sim_node.odometry import BodyTwist, PlanarPose, body_twist
+from fuzzy_q_ros.geometry import PlanarPose
+from sim_node.odometry import BodyTwist, body_twist
 from sim_node.world import World, WorldConfig
 
 
