@@ -98,7 +98,7 @@ def test_runs_the_requested_episodes_and_counts_only_their_outcomes(ros_context:
         sim.reset(8, tick=6, goal=(1.5, -2.0))
         spin_until(executor, node, lambda: len(sim.goals) == 1, "the goal")
         goal = st.decode_pose_stamped(sim.goals[0])
-        assert (goal.x, goal.y, goal.frame_id, goal.stamp_ns) == (1.5, -2.0, "odom", 6 * PERIOD_NS)
+        assert (*goal.pose[:2], goal.frame_id, goal.stamp_ns) == (1.5, -2.0, "odom", 6 * PERIOD_NS)
         sim.status("goal", 7, 30, tick=7)
         sim.status("running", 8, 1, tick=8)
         sim.status("goal", 8, 2, tick=9)

@@ -30,8 +30,9 @@ from std_msgs.msg import String  # noqa: E402
 
 from fuzzy_q_ros.core.checkpoint import load_learner, save_learner  # noqa: E402
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner  # noqa: E402
+from fuzzy_q_ros.geometry import PlanarPose  # noqa: E402
 from fuzzy_q_ros.navigation.agent import NavigationAgent  # noqa: E402
-from fuzzy_q_ros.navigation.driving import DriveSettings, DrivingPolicy, Pose2D, RangeScan  # noqa: E402
+from fuzzy_q_ros.navigation.driving import DriveSettings, DrivingPolicy, RangeScan  # noqa: E402
 from fuzzy_q_ros.navigation.state import StateDesign  # noqa: E402
 from msg_tools import conversions as cv  # noqa: E402
 from msg_tools import standard as st  # noqa: E402
@@ -130,7 +131,7 @@ def policy_node(context: object, **params: object):
     return PolicyNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
 
 
-def simulator_run(checkpoint: Path, episodes: int, steps: int) -> list[list[tuple[LaserScan, Pose2D, tuple]]]:
+def simulator_run(checkpoint: Path, episodes: int, steps: int) -> list[list[tuple[LaserScan, PlanarPose, tuple]]]:
     """Greedy episodes of the lockstep agent on the simulator: per step the ring scan message the sim publishes,
     the robot pose, the goal, and the agent's command (from the decoded scan, as learner_node decodes it)."""
     config = WorldConfig()
@@ -150,7 +151,7 @@ def simulator_run(checkpoint: Path, episodes: int, steps: int) -> list[list[tupl
                 else:
                     command = agent.step(scan.ranges, scan.angles, obs.goal_bearing, obs.goal_distance, reward=0.0,
                                          terminated=False, truncated=False)
-                episode.append((msg, Pose2D(*obs.pose.tolist()), world.goal, command))
+                episode.append((msg, PlanarPose(*obs.pose.tolist()), world.goal, command))
                 obs, _, terminated, truncated, _ = world.step(command)
                 if terminated or truncated:
                     break
@@ -231,7 +232,7 @@ def test_any_lidar_drives_the_policy(random_checkpoint: Path, random_diff_drive_
         reference.set_goal(3.0, 1.0)
         robot.until(lambda: node.counters["goals"] == 1, "the goal")
         for index in range(25):
-            pose = Pose2D(0.1 * index, 0.02 * index, 0.3 - 0.05 * index)
+            pose = PlanarPose(0.1 * index, 0.02 * index, 0.3 - 0.05 * index)
             robot.odom_pub.publish(st.encode_odometry(*pose))
             robot.until(lambda i=index: node.counters["odometry"] > i, "the odometry")
             ranges = rng.uniform(0.12, 3.5, beams)

@@ -126,8 +126,8 @@ def test_a_requested_episode_on_the_standard_topics(ros_context: object, stamped
             assert waiting and all(o.header.frame_id == "odom" and o.child_frame_id == "base_footprint"
                                    for o in waiting)
             assert all(st.decode_odometry_twist(o).tolist() == [0.0, 0.0, 0.0] for o in waiting), "standing still"
-            pose = st.decode_odometry(waiting[-1])
-            assert (pose.x, pose.y, pose.yaw) == pytest.approx(tuple(first.pose))
+            pose = st.decode_odometry(waiting[-1]).pose
+            assert tuple(pose) == pytest.approx(tuple(first.pose))
 
             driver.goal.publish(st.encode_pose_stamped(*arena.goal, frame_id="odom"))
             driver.until(lambda: any(stamp(s) > reset.stamp_ns for s in driver.got["scan"]), "the first scan")
@@ -163,8 +163,8 @@ def test_a_requested_episode_on_the_standard_topics(ros_context: object, stamped
                 "the held command drives, a refused one is held as zero"
             for msg, twist in zip(stepped, twists, strict=True):
                 obs, *_ = reference.step(twist)
-                pose = st.decode_odometry(msg)
-                assert (pose.x, pose.y, pose.yaw) == pytest.approx(tuple(obs.pose), abs=1e-9), \
+                pose = st.decode_odometry(msg).pose
+                assert tuple(pose) == pytest.approx(tuple(obs.pose), abs=1e-9), \
                     "the twist is the applied velocity"
         after = [s for s in driver.statuses() if s.stamp_ns > end.stamp_ns]
         assert after == [], "no step after the terminal one"
