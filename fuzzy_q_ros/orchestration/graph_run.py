@@ -56,7 +56,15 @@ from diagnostic_msgs.msg import DiagnosticArray
 from fuzzy_q_ros.core.checkpoint import LearnerProgress as Progress
 from fuzzy_q_ros.core.checkpoint import read_progress
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.orchestration.launcher import Graph, NodeExitedError, NodeSpec, describe_exit, lockstep_placement
+from fuzzy_q_ros.orchestration.launcher import (
+    Graph,
+    NodeExitedError,
+    NodeSpec,
+    PairCpu,
+    claim_pair_cpu,
+    describe_exit,
+    lockstep_placement,
+)
 from fuzzy_q_ros.orchestration.private_node import private_node
 from fuzzy_q_ros.orchestration.recording_repair import Repair
 from msg_tools import cdr
@@ -390,9 +398,10 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
     if bag is not None:
         specs.append(NodeSpec(BAG_RECORDER, BAG_RECORDER_MODULE, arguments=("--output", str(bag))))
     record = record if record is not None else RunRecord()
-    record.placement = lockstep_placement([*parameters, *recorders]) if pin else {}
     names = frozenset([*parameters, *recorders])
-    with private_node("fuzzy_q_train", domain) as (lease, node, executor):
+    with (claim_pair_cpu() if pin else PairCpu(None)) as pair_cpu, \
+            private_node("fuzzy_q_train", domain) as (lease, node, executor):
+        record.placement = lockstep_placement(names, pair_cpu=pair_cpu.cpu) if pin else {}
         record.domain_id = lease.domain_id
         if on_start is not None:
             on_start(record)

@@ -24,17 +24,20 @@ on in the same file) or :meth:`Graph.stop_node` one alone.
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import math
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Iterable, Mapping, Sequence, Set
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+import psutil
 import yaml
 
 from fuzzy_q_ros.errors import FuzzyQError
@@ -96,19 +99,69 @@ def middleware_env(environ: Mapping[str, str] = os.environ) -> dict[str, str]:
     return {FASTDDS_PROFILE_VARIABLES[0]: ours, DISCOVERY_RANGE_VARIABLE: "SYSTEM_DEFAULT"}
 
 
-def lockstep_placement(names: Iterable[str], available: Set[int] | None = None) -> dict[str, frozenset[int]]:
-    """CPU sets for the graph nodes ``names``: sim_node and learner_node share the highest CPU of ``available``
-    (default: the CPUs this process may run on), every other node gets the other CPUs; ``{}`` with one CPU.
+def lockstep_placement(names: Iterable[str], available: Set[int] | None = None,
+                       pair_cpu: int | None = None) -> dict[str, frozenset[int]]:
+    """CPU sets for the graph nodes ``names``: sim_node and learner_node share ``pair_cpu`` (default: the highest
+    CPU of ``available``, itself by default the CPUs this process may run on), every other node gets the other CPUs;
+    ``{}`` with one CPU.
 
     In lockstep the sim and the learner take turns (each waits for the other's message), so one CPU serves both,
     and the monitor's work and its middleware threads stay off it: a wake-up across CPUs costs more than the step's
-    own work (docs/decisions/0003-cpu-placement.md).
+    own work (docs/decisions/0003-cpu-placement.md). :func:`claim_pair_cpu` picks a ``pair_cpu`` that no other
+    graph on this host uses.
     """
     cpus = sorted(os.sched_getaffinity(0) if available is None else available)
     if len(cpus) < 2:
         return {}
-    pair, rest = frozenset(cpus[-1:]), frozenset(cpus[:-1])
+    chosen = cpus[-1] if pair_cpu is None else pair_cpu
+    if chosen not in cpus:
+        raise FuzzyQError(f"pair CPU {chosen} is not one of the CPUs {cpus}")
+    pair, rest = frozenset((chosen,)), frozenset(cpus) - {chosen}
     return {name: pair if name in LOCKSTEP_PAIR else rest for name in names}
+
+
+@dataclass
+class PairCpu:
+    """The CPU a graph's lockstep pair is pinned to, held by an exclusive ``flock`` on
+    ``$TMPDIR/fuzzy_q_ros_cpu_<n>.lock`` while the graph runs, so that another graph on this host takes another CPU
+    (``cpu`` None: one CPU, nothing to place). A context manager; leaving it releases the claim."""
+
+    cpu: int | None
+    held: bool = False
+    _fd: int = -1
+
+    def release(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd, self.held = -1, False
+
+    def __enter__(self) -> PairCpu:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.release()
+
+
+def claim_pair_cpu(available: Set[int] | None = None, load_interval: float = 0.2,
+                   lock_dir: Path | None = None) -> PairCpu:
+    """The CPU for a new graph's lockstep pair: the highest CPU of ``available`` (default: this process's) that no
+    other graph on this host has claimed (the locks in ``lock_dir``, default the temporary directory), claimed for
+    this one; when every CPU is claimed, the least loaded over ``load_interval`` seconds, unclaimed (two graphs then
+    share it, as few as the machine allows)."""
+    cpus = sorted(os.sched_getaffinity(0) if available is None else available)
+    if len(cpus) < 2:
+        return PairCpu(None)
+    for cpu in reversed(cpus):
+        fd = os.open((lock_dir or Path(tempfile.gettempdir())) / f"fuzzy_q_ros_cpu_{cpu}.lock",
+                     os.O_CREAT | os.O_RDWR, 0o600)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        return PairCpu(cpu, True, fd)
+    load = psutil.cpu_percent(interval=load_interval, percpu=True)
+    return PairCpu(min(cpus, key=lambda cpu: (load[cpu] if cpu < len(load) else 100.0, -cpu)))
 
 
 def place(pid: int, name: str, cpus: Set[int]) -> None:

@@ -17,6 +17,7 @@ from fuzzy_q_ros.orchestration.launcher import (
     Graph,
     NodeExitedError,
     NodeSpec,
+    claim_pair_cpu,
     config_dir,
     describe_exit,
     format_parameter,
@@ -119,3 +120,19 @@ def test_stop_escalates_to_sigkill_for_a_child_that_ignores_sigint_and_sigterm(t
     with pytest.raises(NodeExitedError, match=r"^deaf_to_sigint did not stop cleanly \(killed by SIGTERM\)"):
         graph.stop_checked()
 
+
+
+def test_a_second_graph_claims_another_cpu_for_its_pair_and_a_third_the_least_loaded(tmp_path: Path) -> None:
+    """Two trainings on a 2-core machine: the first pair takes CPU 1, the second CPU 0 (both claimed while they run);
+    a third finds both claimed and shares the less loaded one; a released claim is free again."""
+    with claim_pair_cpu({0, 1}, lock_dir=tmp_path) as first, claim_pair_cpu({0, 1}, lock_dir=tmp_path) as second:
+        assert (first.cpu, first.held, second.cpu, second.held) == (1, True, 0, True)
+        third = claim_pair_cpu({0, 1}, load_interval=0.05, lock_dir=tmp_path)
+        assert third.cpu in (0, 1) and not third.held
+        assert lockstep_placement(["sim_node", "learner_node", "monitor_node"], {0, 1}, second.cpu) == {
+            "sim_node": {0}, "learner_node": {0}, "monitor_node": {1}}
+    with claim_pair_cpu({0, 1}, lock_dir=tmp_path) as again:
+        assert again.cpu == 1 and again.held
+    assert claim_pair_cpu({3}).cpu is None, "one CPU: nothing to claim"
+    with pytest.raises(FuzzyQError, match="pair CPU 4 is not one of"):
+        lockstep_placement(["sim_node"], {0, 1}, 4)
