@@ -22,7 +22,9 @@ above, the blueprint that opens on it, and the buffered column senders that writ
 
 from __future__ import annotations
 
+import ipaddress
 import math
+import socket
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -212,6 +214,22 @@ def ray_segments(x: float, y: float, yaw: float, angles: np.ndarray, ranges: np.
     return np.stack([starts, ends], axis=1)
 
 
+def bind_ip(address: str) -> str:
+    """The IP literal the live server listens on for ``address``: the address itself when it is an IPv4 or IPv6
+    literal, else the first address a host name resolves to (rerun takes literals only and dies with a traceback on
+    anything else); FuzzyQError with the reason when it is neither."""
+    try:
+        return str(ipaddress.ip_address(address))
+    except ValueError:
+        pass
+    try:
+        resolved = socket.getaddrinfo(address, None, proto=socket.IPPROTO_TCP)
+    except (OSError, UnicodeError) as error:
+        raise FuzzyQError(f"bind address {address!r} is neither an IPv4/IPv6 address nor a host name that resolves "
+                          f"({error})") from None
+    return str(resolved[0][4][0])
+
+
 class Recording:
     """A rerun recording of one run: a ``.rrd`` file and/or a live gRPC server with a web viewer, both bound to
     ``bind`` (127.0.0.1 unless told otherwise; the web viewer is rerun's command line server, since the SDK's own
@@ -234,16 +252,23 @@ class Recording:
         if not (math.isfinite(robot_radius) and robot_radius > 0):
             raise FuzzyQError(f"robot_radius must be > 0, got {robot_radius}")
         self.robot_radius = float(robot_radius)
+        bind = bind_ip(bind)
         self.stream = rr.RecordingStream(application_id)
         sinks = []
         if recording_path is not None:
             path = Path(recording_path)
-            path.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as error:
+                raise FuzzyQError(f"recording_path {path}: cannot create its directory ({error.strerror})") from None
             sinks.append(rr.FileSink(path))
         if serve:
             server = rr.GrpcServerSink(bind_ip=bind, port=grpc_port)
             sinks.append(server)
-        self.stream.set_sinks(*sinks, default_blueprint=blueprint())
+        try:
+            self.stream.set_sinks(*sinks, default_blueprint=blueprint())
+        except RuntimeError as error:
+            raise FuzzyQError(f"the recording cannot start: {error}") from None
         self._viewer: subprocess.Popen | None = None
         if serve:
             self._viewer = subprocess.Popen(

@@ -44,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
         spec = yaml.safe_load(args.spec.read_text())
     except OSError as error:
         raise FuzzyQError(f"cannot read {args.spec}: {error.strerror}") from None
+    except UnicodeDecodeError as error:
+        raise FuzzyQError(f"{args.spec} is not a text file (byte {error.start} is not UTF-8)") from None
     except yaml.YAMLError as error:
         raise FuzzyQError(f"{args.spec} is not YAML: {error}") from None
     trials = expand(spec)

@@ -181,6 +181,17 @@ def check_form(args: argparse.Namespace) -> None:
         raise FuzzyQError("--max-parameters: a budget of rank growth needs --growth-threshold")
 
 
+def check_bind(address: str) -> None:
+    """FuzzyQError before any node starts when ``--bind`` is neither an IP address nor a host name that resolves
+    (the monitor would die on it at every restart)."""
+    from fuzzy_q_ros.recording import bind_ip
+
+    try:
+        bind_ip(address)
+    except FuzzyQError as error:
+        raise FuzzyQError(f"--bind: {error}") from None
+
+
 def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> dict[str, dict[str, Any]]:
     """The ``-p`` overrides of each node for this run (everything else comes from ``config/<node>.yaml``): the sim
     takes the ``--robot``'s :data:`~sim_node.world_config.ROBOT_PRESETS` entry, the learner its state design
@@ -336,6 +347,7 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise FuzzyQError(f"--out {out} exists and is not a directory")
     check_form(args)
+    check_bind(args.bind)
     out.mkdir(parents=True, exist_ok=True)
     out = out.resolve()
     if args.resume is not None:
