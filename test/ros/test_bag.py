@@ -11,6 +11,7 @@ import math
 import signal
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -30,11 +31,7 @@ from msg_tools import standard as st  # noqa: E402
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 COUNTS = {"/test_bag/scan": 120, "/test_bag/cmd_vel": 57, "/test_bag/episode": 13}
 RERUN = Path(sys.executable).parent / "rerun"
-
-
-def fuzzy_q(*args: str, **kwargs: object) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "fuzzy_q_ros.cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, **kwargs)
+FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
 
 
 def qos(latched: bool = False) -> QoSProfile:
@@ -42,10 +39,12 @@ def qos(latched: bool = False) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
-def test_recorded_counts_and_contents_read_back_exactly(ros_context: object, tmp_path: Path) -> None:
+def test_recorded_counts_and_contents_read_back_exactly(ros_context: object, tmp_path: Path, fuzzy_q: FuzzyQ,
+                                                         fuzzy_q_background: Callable[..., subprocess.Popen[str]]
+                                                         ) -> None:
     named, everything = tmp_path / "named", tmp_path / "all"
-    recorders = [fuzzy_q("bag", "record", "-o", str(named), *COUNTS), fuzzy_q("bag", "record", "-a", "-o",
-                                                                               str(everything))]
+    recorders = [fuzzy_q_background("bag", "record", "-o", named, *COUNTS),
+                 fuzzy_q_background("bag", "record", "-a", "-o", everything)]
     node = rclpy.create_node("bag_source", context=ros_context)
     executor = rclpy.executors.SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
@@ -94,8 +93,7 @@ def test_recorded_counts_and_contents_read_back_exactly(ros_context: object, tmp
         assert last["/test_bag/episode"].status[0].name == "e12"
     with Reader(named) as reader:
         assert {c.topic for c in reader.connections} == set(COUNTS), "named topics only"
-    info = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "bag", "info", str(named), "--json"],
-                          capture_output=True, text=True, timeout=60)
+    info = fuzzy_q("bag", "info", named, "--json", timeout=60)
     assert info.returncode == 0, info.stderr
     report = json.loads(info.stdout)
     assert report["storage"] == "mcap" and report["messages"] == sum(COUNTS.values())
@@ -113,7 +111,7 @@ def test_recorded_counts_and_contents_read_back_exactly(ros_context: object, tmp
         assert topic in convert.stderr, "rerun lists every topic as an entity"
 
 
-def test_bad_arguments_are_refused(tmp_path: Path) -> None:
+def test_bad_arguments_are_refused(tmp_path: Path, fuzzy_q: FuzzyQ) -> None:
     existing = tmp_path / "existing"
     existing.mkdir()
     for args, named in ((["record", "-o", str(tmp_path / "x")], "either -a or the topics"),
@@ -121,17 +119,15 @@ def test_bad_arguments_are_refused(tmp_path: Path) -> None:
                         (["record", "-a", "-o", str(existing)], "exists already"),
                         (["record", "-a", "--duration", "0", "-o", str(tmp_path / "z")], "--duration"),
                         (["info", str(existing)], "no metadata.yaml")):
-        result = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "bag", *args], capture_output=True,
-                                text=True, timeout=60)
+        result = fuzzy_q("bag", *args, timeout=60)
         assert result.returncode == 2, result.stderr
         assert named in result.stderr and "Traceback" not in result.stderr
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
-def test_duration_stops_the_recorder(tmp_path: Path) -> None:
+def test_duration_stops_the_recorder(tmp_path: Path, fuzzy_q: FuzzyQ) -> None:
     bag = tmp_path / "short"
-    result = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "bag", "record", "-o", str(bag), "--duration",
-                             "0.5", "/nobody_publishes_this"], capture_output=True, text=True, timeout=60)
+    result = fuzzy_q("bag", "record", "-o", bag, "--duration", "0.5", "/nobody_publishes_this", timeout=60)
     assert result.returncode == 0, result.stderr
     assert "0 messages" in result.stdout
     with Reader(bag) as reader:

@@ -26,7 +26,6 @@ from msg_tools import conversions as cv  # noqa: E402
 from msg_tools import standard as st  # noqa: E402
 
 pytestmark = pytest.mark.ros
-TIMEOUT_NS = 20 * 10**9
 PERIOD_NS = 100_000_000
 
 
@@ -56,13 +55,6 @@ class ScriptedSim:
         self.status("reset", episode, 0, tick)
 
 
-def spin_until(executor: SingleThreadedExecutor, node: object, predicate: Callable[[], bool], what: str) -> None:
-    end = node.get_clock().now().nanoseconds + TIMEOUT_NS
-    while not predicate():
-        assert node.get_clock().now().nanoseconds < end, f"timed out waiting for {what}"
-        executor.spin_once(timeout_sec=0.02)
-
-
 def runner(context: object, **params: object) -> EpisodeRunner:
     return EpisodeRunner(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
 
@@ -84,29 +76,30 @@ def against_a_scripted_sim(context: object, **params: object) -> Iterator[tuple[
         sim.node.destroy_node()
 
 
-def test_runs_the_requested_episodes_and_counts_only_their_outcomes(ros_context: object) -> None:
+def test_runs_the_requested_episodes_and_counts_only_their_outcomes(ros_context: object,
+                                                                    spin_until: Callable[..., None]) -> None:
     with against_a_scripted_sim(ros_context, first_seed=40, episodes=2) as (sim, node, executor):
-        spin_until(executor, node, lambda: sim.requests == [40], "the first request")
+        spin_until(executor, lambda: sim.requests == [40], "the first request")
         sim.status("collision", 7, 12, tick=5)
         sim.reset(8, tick=3, goal=(9.0, 9.0))
         bad = DiagnosticArray(status=[DiagnosticStatus(name=cv.STEP_STATUS_NAME, message="teleported")])
         sim.step.publish(bad)
         sim.arena.publish(MarkerArray())
-        spin_until(executor, node, lambda: node.counters["rejected /fuzzy_q/step: malformed"] == 1
+        spin_until(executor, lambda: node.counters["rejected /fuzzy_q/step: malformed"] == 1
                    and node.counters["rejected /fuzzy_q/arena: malformed"] == 1, "the rejections")
         assert sim.goals == [] and node.phase == "resetting", "a reset stamped before the newest status is not ours"
         sim.reset(8, tick=6, goal=(1.5, -2.0))
-        spin_until(executor, node, lambda: len(sim.goals) == 1, "the goal")
+        spin_until(executor, lambda: len(sim.goals) == 1, "the goal")
         goal = st.decode_pose_stamped(sim.goals[0])
         assert (*goal.pose[:2], goal.frame_id, goal.stamp_ns) == (1.5, -2.0, "odom", 6 * PERIOD_NS)
         sim.status("goal", 7, 30, tick=7)
         sim.status("running", 8, 1, tick=8)
         sim.status("goal", 8, 2, tick=9)
-        spin_until(executor, node, lambda: sim.requests == [40, 41], "the second request")
+        spin_until(executor, lambda: sim.requests == [40, 41], "the second request")
         sim.reset(9, tick=10, goal=(0.5, 0.5))
-        spin_until(executor, node, lambda: len(sim.goals) == 2, "the second goal")
+        spin_until(executor, lambda: len(sim.goals) == 2, "the second goal")
         sim.status("timeout", 9, 200, tick=11)
-        spin_until(executor, node, lambda: node.finished, "the end of the run")
+        spin_until(executor, lambda: node.finished, "the end of the run")
         assert node.phase == "done"
         assert [(o.seed, o.episode, o.outcome, o.steps) for o in node.outcomes] == [(40, 8, "goal", 2),
                                                                                    (41, 9, "timeout", 200)]
@@ -116,9 +109,10 @@ def test_runs_the_requested_episodes_and_counts_only_their_outcomes(ros_context:
         assert node.counters["requested"] == 2 and sim.requests == [40, 41]
 
 
-def test_a_silent_sim_is_a_stall_and_bad_parameters_are_refused(ros_context: object) -> None:
+def test_a_silent_sim_is_a_stall_and_bad_parameters_are_refused(ros_context: object,
+                                                                spin_until: Callable[..., None]) -> None:
     with against_a_scripted_sim(ros_context, episodes=3, stall_timeout=0.3) as (sim, node, executor):
-        spin_until(executor, node, lambda: node.finished, "the stall")
+        spin_until(executor, lambda: node.finished, "the stall")
         assert node.phase == "stalled" and node.outcomes == [] and sim.requests == [1_000_000]
     for params, named in (({"stall_timeout": 0.0}, "stall_timeout"), ({"episodes": 0}, "episodes"),
                           ({"odom_frame": ""}, "odom_frame")):

@@ -42,8 +42,9 @@ COMMAND = (1.0, 0.5, 0.3)
 class Driver:
     """The test's side: records the sim's robot topics, requests episodes, places goals and commands."""
 
-    def __init__(self, context: object, stamped: bool) -> None:
+    def __init__(self, context: object, stamped: bool, spin_until: Callable[..., None]) -> None:
         self.node = rclpy.create_node("standard_driver", context=context)
+        self.spin_until = spin_until
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.stamped = stamped
@@ -60,10 +61,8 @@ class Driver:
         self.cmd = self.node.create_publisher(TwistStamped if stamped else Twist, st.CMD_VEL_TOPIC, st.GOAL_QOS)
 
     def until(self, predicate: Callable[[], bool], what: str) -> None:
-        end = self.node.get_clock().now().nanoseconds + int(TIMEOUT_S * 1e9)
-        while not predicate():
-            assert self.node.get_clock().now().nanoseconds < end, f"timed out waiting for {what}"
-            self.executor.spin_once(timeout_sec=0.01)
+        """Spin this side's executor (and the sim on it) until ``predicate()`` holds."""
+        self.spin_until(self.executor, predicate, what, timeout=TIMEOUT_S)
 
     def command(self, velocity: tuple[float, float, float]) -> None:
         if self.stamped:
@@ -101,9 +100,10 @@ def sim(context: object, stamped: bool) -> SimNode:
 
 
 @pytest.mark.parametrize("stamped", [False, True], ids=["Twist", "TwistStamped"])
-def test_a_requested_episode_on_the_standard_topics(ros_context: object, stamped: bool) -> None:
+def test_a_requested_episode_on_the_standard_topics(ros_context: object, stamped: bool,
+                                                    spin_until: Callable[..., None]) -> None:
     node = sim(ros_context, stamped)
-    driver = Driver(ros_context, stamped)
+    driver = Driver(ros_context, stamped, spin_until)
     driver.executor.add_node(node)
     config = WorldConfig(layout="empty", step_limit=60)
     try:

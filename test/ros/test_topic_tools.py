@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from collections.abc import Iterator
-from pathlib import Path
+from collections.abc import Callable, Iterator
 
 import pytest
 
@@ -14,7 +13,7 @@ pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` e
 from msg_tools.topic_tools import RateWindow, message_to_yaml
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-FUZZY_Q = str(Path(sys.executable).with_name("fuzzy_q"))
+FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
 PUBLISHER = """
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -33,10 +32,6 @@ except (KeyboardInterrupt, ExternalShutdownException):
 """
 
 
-def fuzzy_q(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([FUZZY_Q, "topic", *args], capture_output=True, text=True, timeout=60)
-
-
 @pytest.fixture(scope="module")
 def publisher(ros_domain: dict[str, str]) -> Iterator[None]:
     process = subprocess.Popen([sys.executable, "-c", PUBLISHER])
@@ -45,10 +40,10 @@ def publisher(ros_domain: dict[str, str]) -> Iterator[None]:
     process.wait(timeout=10)
 
 
-def test_list_and_info_see_the_publisher(publisher: None) -> None:
-    listed = fuzzy_q("list", "-t", "--spin-time", "2")
+def test_list_and_info_see_the_publisher(publisher: None, fuzzy_q: FuzzyQ) -> None:
+    listed = fuzzy_q("topic", "list", "-t", "--spin-time", "2")
     assert "/probe/scan [sensor_msgs/msg/LaserScan]" in listed.stdout.splitlines(), listed.stderr
-    described = fuzzy_q("info", "/probe/scan", "--timeout", "20")
+    described = fuzzy_q("topic", "info", "/probe/scan", "--timeout", "20")
     assert described.returncode == 0, described.stderr
     assert described.stdout.splitlines() == [
         "Type: sensor_msgs/msg/LaserScan",
@@ -57,8 +52,8 @@ def test_list_and_info_see_the_publisher(publisher: None) -> None:
     ]
 
 
-def test_echo_once_prints_yaml_and_a_separator(publisher: None) -> None:
-    echoed = fuzzy_q("echo", "/probe/scan", "--once", "--timeout", "20")
+def test_echo_once_prints_yaml_and_a_separator(publisher: None, fuzzy_q: FuzzyQ) -> None:
+    echoed = fuzzy_q("topic", "echo", "/probe/scan", "--once", "--timeout", "20")
     assert echoed.returncode == 0, echoed.stderr
     lines = echoed.stdout.splitlines()
     assert lines[-1] == "---"
@@ -67,8 +62,8 @@ def test_echo_once_prints_yaml_and_a_separator(publisher: None) -> None:
     assert "ranges:" in lines and "- 1.5" in lines and "- .inf" in lines
 
 
-def test_hz_reports_the_publishing_rate(publisher: None) -> None:
-    timed = fuzzy_q("hz", "/probe/scan", "--reports", "2", "--timeout", "20")
+def test_hz_reports_the_publishing_rate(publisher: None, fuzzy_q: FuzzyQ) -> None:
+    timed = fuzzy_q("topic", "hz", "/probe/scan", "--reports", "2", "--timeout", "20")
     assert timed.returncode == 0, timed.stderr
     last = timed.stdout.strip().splitlines()[-2:]
     assert last[0].startswith("average rate: ")
@@ -84,8 +79,8 @@ def test_hz_reports_the_publishing_rate(publisher: None) -> None:
         (("hz", "/x", "--window", "1", "--timeout", "0"), "does not appear"),
     ],
 )
-def test_errors_exit_2_with_the_reason(args: tuple[str, ...], reason: str) -> None:
-    result = fuzzy_q(*args)
+def test_errors_exit_2_with_the_reason(args: tuple[str, ...], reason: str, fuzzy_q: FuzzyQ) -> None:
+    result = fuzzy_q("topic", *args)
     assert result.returncode == 2
     assert reason in result.stderr
     assert "Traceback" not in result.stderr

@@ -4,7 +4,7 @@ names, and one real trial of each learner."""
 from __future__ import annotations
 
 import subprocess
-import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -98,11 +98,11 @@ def test_a_peer_takes_its_zoo_entry_with_the_sweep_overrides_checked_and_typed()
     assert hyper_parameters("td3", {}) == ZOO["td3"] and Trial(learner="td3").hyper == {}
 
 
-def test_a_bad_specification_file_exits_2_before_any_ray(tmp_path: Path) -> None:
+def test_a_bad_specification_file_exits_2_before_any_ray(
+        tmp_path: Path, fuzzy_q: Callable[..., subprocess.CompletedProcess[str]]) -> None:
     spec = tmp_path / "bad.yaml"
     spec.write_text("grid: {learner: [tiny]}\n")
-    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "sweep", str(spec), "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=60)
+    done = fuzzy_q("sweep", spec, "--out", tmp_path, timeout=60)
     assert done.returncode == 2 and "learner must be one of" in done.stderr and "Traceback" not in done.stderr
     assert not (tmp_path / "trials.jsonl").exists()
 
