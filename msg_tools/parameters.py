@@ -1,17 +1,19 @@
 """ROS parameters of a node declared from one table of typed defaults, each with a ``ParameterDescriptor``, with
 errors that name the parameter.
 
-Every parameter of ``sim_node``, ``learner_node`` and ``monitor_node`` is declared with its description
-(:data:`DESCRIPTIONS`), its type (the default's), for numbers the admissible range (:data:`RANGES`: rclpy refuses an
-override outside it before the node reads it, so a value such as ``num_rays:=10000000`` or ``control_period:=1e-12``
-stops the node at start-up, exit status 2, instead of hanging or spinning it later) and ``read_only``: every
-parameter is read once at start-up, so changing one on a running node is refused rather than silently ignored.
-An override of a name the node does not declare is refused too. The ranges are wide, outer limits; the nodes'
-settings classes check the finer rules (e.g. ``obstacle_size_max >= obstacle_size_min``).
+Every parameter of ``sim_node``, ``learner_node``, ``monitor_node`` and ``policy_node`` is declared with its
+description (:data:`DESCRIPTIONS`), its type (the default's), for numbers the admissible range (:data:`RANGES`:
+rclpy refuses an override outside it before the node reads it, so a value such as ``num_rays:=10000000``,
+``control_period:=1e-12`` or the policy's ``max_linear_speed:=1.0e308`` stops the node at start-up, exit status 2,
+instead of hanging or spinning it later) and ``read_only``: every parameter is read once at start-up, so changing
+one on a running node is refused rather than silently ignored. An override of a name the node does not declare is
+refused too. The ranges are wide, outer limits; the nodes' settings classes check the finer rules (e.g.
+``obstacle_size_max >= obstacle_size_min``).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Collection, Mapping
 from typing import Any, NamedTuple
 
@@ -210,6 +212,12 @@ RANGES: dict[str, dict[str, Range]] = {
     "monitor_node": {
         "web_viewer_port": _PORT, "grpc_port": _PORT, "arena_every_n_steps": Range(1, COUNT_MAX),
         "robot_radius": _LENGTH,
+    },
+    "policy_node": {
+        "control_period": Range(1e-4, 60.0), "input_timeout": Range(1e-3, 1e6), "goal_tolerance": Range(0.0, 1e3),
+        "max_linear_speed": Range(1e-3, 1e3), "max_angular_speed": Range(1e-3, 1e3),
+        "unseen_clearance": Range(0.0, 1e3), "scan_yaw": Range(-math.tau, math.tau), "latency_window": Range(1, 10**7),
+        "sectors": Range(1, 64), "actions": Range(1, 4096), "robot_radius": _LENGTH,
     },
 }
 """Node name -> parameter name -> its admissible interval (numbers only)."""

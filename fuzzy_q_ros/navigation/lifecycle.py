@@ -34,7 +34,7 @@ import dataclasses
 import math
 import time
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -262,6 +262,20 @@ def refuse_unholdable(consequents: int, what: str) -> None:
                           "reduced form from scratch (rule_base reduced_adaptive, reduce_after_steps 0)")
 
 
+def check_ranks(ranks: Sequence[int], design: StateDesign, what: str = "reduction_ranks") -> None:
+    """FuzzyQError naming ``what`` unless ``ranks`` has one rank per mode of ``design`` (its state dimensions, then
+    the action), each in ``[1, the mode's size]``: a rank of 0 or above the antecedent sets would fail only at the
+    first reduction, long after start-up."""
+    sizes = [*(partition.size for partition in design.partitions()), design.actions]
+    if len(ranks) != len(sizes):
+        raise FuzzyQError(f"{what}: {len(ranks)} ranks for the {len(sizes)} modes of this design "
+                          f"({design.n_dimensions} state dimensions and the action)")
+    wrong = [f"mode {mode}: {rank} not in [1, {size}]"
+             for mode, (rank, size) in enumerate(zip(ranks, sizes, strict=True)) if not 1 <= rank <= size]
+    if wrong:
+        raise FuzzyQError(f"{what} {list(ranks)}: each rank must be in [1, its mode's size] ({'; '.join(wrong)})")
+
+
 def _count(value: int) -> str:
     """A large count in three digits: 11,565,158,400 -> ``1.16e10``."""
     mantissa, exponent = f"{value:.2e}".split("e")
@@ -320,6 +334,8 @@ class RuleBaseLifecycle:
                               "the first checkpoint)")
         if settings.checkpoint_out and out.is_dir():
             raise FuzzyQError(f"checkpoint_out: {out} is a directory; give a file name")
+        if settings.rule_base != "full" or settings.reduce_every_episodes:
+            check_ranks(settings.reduction_ranks, design)
         self.settings, self.design = settings, design
         self.agent = NavigationAgent(self._make_learner(fql), design, learn=settings.learning)
         self.stats = EpisodeStats(settings.rolling_window)

@@ -5,6 +5,7 @@ parameter: no traceback, no hang."""
 from __future__ import annotations
 
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -39,6 +40,9 @@ START_TIMEOUT_S = 60
      "parameter checkpoint_out: the directory of /no/such/directory/checkpoint.npz does not exist"),
     ("learner_node", "pairing_window:=0", "parameter pairing_window: 0 is outside its range"),
     ("learner_node", "num_rayz:=16", "unknown parameter(s) num_rayz"),
+    ("learner_node", "reduction_ranks:=[0]", "parameter reduction_ranks: 1 ranks for the 11 modes of this design"),
+    ("learner_node", "reduction_ranks:=[100,100,100,100,100,100,100,100,100,100,100]",
+     "parameter reduction_ranks [100, 100, 100, 100, 100, 100, 100, 100, 100, 100, 100]: each rank must be in [1,"),
 ])
 def test_a_bad_parameter_stops_the_node_with_exit_2_naming_it(node: str, override: str, named: str,
                                                                tmp_path: Path) -> None:
@@ -96,3 +100,19 @@ def test_the_node_commands_run_without_the_working_directory_on_sys_path(tmp_pat
                           timeout=START_TIMEOUT_S, cwd=tmp_path)
     assert "the working directory was imported from" not in done.stdout + done.stderr
     assert done.returncode == 2 and "unknown parameter(s) num_ray" in done.stdout + done.stderr
+
+
+@pytest.mark.parametrize(("override", "named"), [
+    ("max_linear_speed:=1.0e308", "parameter max_linear_speed: 1e+308 is outside its range [0.001, 1000]"),
+    ("max_angular_speed:=1.0e300", "parameter max_angular_speed: 1e+300 is outside its range [0.001, 1000]"),
+    ("input_timeout:=1.0e30", "parameter input_timeout: 1e+30 is outside its range"),
+])
+def test_a_policy_parameter_beyond_its_physical_bound_stops_the_policy_node(override: str, named: str,
+                                                                           tmp_path: Path) -> None:
+    argv = [sys.executable, "-m", "fuzzy_q_ros.nodes.policy_node", "--ros-args", "-p", "policy:=straight",
+            "-p", override]
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=START_TIMEOUT_S, cwd=tmp_path)
+    output = done.stdout + done.stderr
+    assert done.returncode == 2, output[-2000:]
+    assert f"policy_node: error: {named}" in output, output[-2000:]
+    assert "Traceback" not in output

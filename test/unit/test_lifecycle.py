@@ -244,8 +244,18 @@ def test_a_design_too_large_to_hold_is_refused_with_its_size(values: dict) -> No
 def test_from_scratch_ranks_must_fit_the_modes_of_the_design() -> None:
     with pytest.raises(FuzzyQError, match=r"reduction_ranks: 4 ranks for the 11 modes of this design"):
         RuleBaseLifecycle(settings(rule_base="reduced_adaptive"), design_named("dense"), CONSTANT)
-    with pytest.raises(FuzzyQError, match=r"reduction_ranks / max_ranks / max_parameters: ranks \(2, 2, 2, 9\)"):
+    with pytest.raises(FuzzyQError, match=r"reduction_ranks \[2, 2, 2, 9\]: each rank must be in \[1, its mode's "
+                                          r"size\] \(mode 3: 9 not in \[1, 4\]\)"):
         RuleBaseLifecycle(settings(rule_base="reduced_adaptive", reduction_ranks=(2, 2, 2, 9)), DESIGN, CONSTANT)
+
+
+@pytest.mark.parametrize("ranks", [(0,), (0, 2, 2, 3), (100, 100, 100, 100)])
+@pytest.mark.parametrize("rule_base", ["full", "reduced", "reduced_adaptive"])
+def test_ranks_that_do_not_fit_the_design_are_refused_at_start_up(ranks: tuple[int, ...], rule_base: str) -> None:
+    """Before any step: the full rule base uses its ranks at its first reduction report, episodes later."""
+    with pytest.raises(FuzzyQError, match=r"^reduction_ranks"):
+        RuleBaseLifecycle(settings(rule_base=rule_base, reduction_ranks=ranks, reduce_every_episodes=1), DESIGN,
+                          CONSTANT)
 
 
 def test_checkpoints_name_the_design_when_it_is_a_named_one(tmp_path: Path) -> None:
