@@ -1,6 +1,7 @@
-"""Fixtures of the ros tier: spinning an executor until a condition holds, learner_node in its own process, and the
-sim's lockstep protocol played against an in-process node. Messages and rclpy are imported where they are used, so
-that collecting this tier without the `ros` extra still reaches each module's own ``importorskip``."""
+"""Fixtures of the ros tier: spinning an executor until a condition holds, learner_node in its own process, the
+sim's lockstep protocol played against an in-process node, and the in-process agent a lockstep learner is compared
+with. Messages and rclpy are imported where they are used, so that collecting this tier without the `ros` extra still
+reaches each module's own ``importorskip``."""
 
 from __future__ import annotations
 
@@ -9,8 +10,12 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
+
+if TYPE_CHECKING:
+    from fuzzy_q_ros.navigation.agent import NavigationAgent
 
 LEARNER_CONFIG = Path(__file__).resolve().parents[2] / "config" / "learner_node.yaml"
 PERIOD = 100_000_000
@@ -98,3 +103,43 @@ def drive_lockstep(node: object, status_first: bool, steps: int) -> tuple[list, 
 def lockstep_drive() -> Callable[[object, bool, int], tuple[list, int]]:
     """:func:`drive_lockstep`."""
     return drive_lockstep
+
+
+class LockstepAgent:
+    """``agent`` (a NavigationAgent, learning or not) in this process as a lockstep learner_node would drive it, for
+    :func:`drive_lockstep`: the decoded scan and goal of each step (both stamped as the step's status), a start on
+    each reset, one command per step and a zero command after a terminal step. ``counters["transitions"]`` counts the
+    steps after each reset, as the node's counter does, so the node can be compared with it."""
+
+    ZERO = (0.0, 0.0, 0.0)
+
+    def __init__(self, agent: NavigationAgent) -> None:
+        from msg_tools import conversions
+
+        self.agent = agent
+        self.conversions = conversions
+        self.scan = self.goal = self.send = None
+        self.counters = {"transitions": 0}
+
+    def on_scan(self, msg: object) -> None:
+        self.scan = self.conversions.decode_scan(msg)
+
+    def on_goal(self, msg: object) -> None:
+        self.goal = self.conversions.decode_goal(msg)
+
+    def on_step(self, msg: object) -> None:
+        scan, goal, status = self.scan, self.goal, self.conversions.decode_step(msg)
+        assert scan.stamp_ns == goal.stamp_ns == status.stamp_ns, "the step's scan and goal came before its status"
+        if status.outcome == "reset":
+            self.send(self.agent.start(scan.ranges, scan.angles, goal.bearing, goal.distance))
+            return
+        command = self.agent.step(scan.ranges, scan.angles, goal.bearing, goal.distance, reward=status.reward,
+                                  terminated=status.terminated, truncated=status.truncated)
+        self.counters["transitions"] += 1
+        self.send(self.ZERO if command is None else command)
+
+
+@pytest.fixture(scope="session")
+def lockstep_agent() -> Callable[[NavigationAgent], LockstepAgent]:
+    """:class:`LockstepAgent`."""
+    return LockstepAgent

@@ -138,7 +138,7 @@ def test_bad_parameter_stops_the_node_naming_it(param: str, named: str, learner_
 
 
 def test_observing_before_the_status_arrives_learns_exactly_what_in_process_training_learns(
-        ros_context: object, lockstep_drive: Drive) -> None:
+        ros_context: object, lockstep_drive: Drive, lockstep_agent: Callable[..., object]) -> None:
     from rclpy.parameter import Parameter
 
     from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
@@ -157,37 +157,9 @@ def test_observing_before_the_status_arrives_learns_exactly_what_in_process_trai
         finally:
             node.destroy_node()
 
-    class Recorder:
-        """A NavigationAgent fed the decoded messages (scan and goal before the status), in process, with the
-        node's default configuration."""
-
-        def __init__(self) -> None:
-            design = StateDesign()
-            self.agent = NavigationAgent(FuzzyQLearner(design.rule_base(), learner_config(DEFAULT_STEPS)), design,
-                                         learn=True)
-            self.scan = self.goal = None
-            self.send = None
-            self.counters = {"transitions": 0}
-
-        def on_scan(self, msg: LaserScan) -> None:
-            self.scan = cv.decode_scan(msg)
-
-        def on_goal(self, msg: LaserScan) -> None:
-            self.goal = cv.decode_goal(msg)
-
-        def on_step(self, msg: DiagnosticArray) -> None:
-            scan, goal, status = self.scan, self.goal, cv.decode_step(msg)
-            assert scan.stamp_ns == goal.stamp_ns == status.stamp_ns
-            if status.outcome == "reset":
-                self.send(self.agent.start(scan.ranges, scan.angles, goal.bearing, goal.distance))
-                return
-            command = self.agent.step(scan.ranges, scan.angles, goal.bearing, goal.distance, reward=status.reward,
-                                      terminated=status.terminated, truncated=status.truncated)
-            self.counters["transitions"] += 1
-            self.send(ZERO if command is None else command)
-
-    ZERO = (0.0, 0.0, 0.0)
-    recorder = Recorder()
+    design = StateDesign()
+    recorder = lockstep_agent(NavigationAgent(FuzzyQLearner(design.rule_base(), learner_config(DEFAULT_STEPS)), design,
+                                              learn=True))
     recorder_commands, _ = lockstep_drive(recorder, False, 400)
     for commands, q, transitions in results:
         assert commands == recorder_commands

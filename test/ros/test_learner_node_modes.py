@@ -15,44 +15,18 @@ rclpy = pytest.importorskip("rclpy", reason="rclpy is not installed: install the
 from rclpy.parameter import Parameter  # noqa: E402
 
 from fuzzy_q_ros.core.checkpoint import load_learner  # noqa: E402
-from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner  # noqa: E402
 from fuzzy_q_ros.navigation.agent import NavigationAgent  # noqa: E402
 from fuzzy_q_ros.navigation.state import StateDesign  # noqa: E402
 from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction  # noqa: E402
 from fuzzy_q_ros.reduction.hosvd import hosvd  # noqa: E402
-from msg_tools import conversions as cv  # noqa: E402
 
 STEPS = 300
-ZERO = (0.0, 0.0, 0.0)
 Drive = Callable[[object, bool, int], tuple[list, int]]
 
 
-class GreedyAgent:
-    """The in-process :class:`NavigationAgent` without learning, fed the decoded messages (scan and goal before the
-    status), with the sim's protocol of one command per step and a zero command after a terminal step."""
-
-    def __init__(self, learner: FuzzyQLearner) -> None:
-        self.agent = NavigationAgent(learner, StateDesign(), learn=False)
-        self.scan = self.goal = self.send = None
-
-    def on_scan(self, msg: object) -> None:
-        self.scan = cv.decode_scan(msg)
-
-    def on_goal(self, msg: object) -> None:
-        self.goal = cv.decode_goal(msg)
-
-    def on_step(self, msg: object) -> None:
-        scan, goal, status = self.scan, self.goal, cv.decode_step(msg)
-        if status.outcome == "reset":
-            self.send(self.agent.start(scan.ranges, scan.angles, goal.bearing, goal.distance))
-            return
-        command = self.agent.step(scan.ranges, scan.angles, goal.bearing, goal.distance, reward=status.reward,
-                                  terminated=status.terminated, truncated=status.truncated)
-        self.send(ZERO if command is None else command)
-
-
 def test_eval_mode_acts_greedily_and_learns_and_writes_nothing(random_checkpoint: Path, tmp_path: Path,
-                                                                ros_context: object, lockstep_drive: Drive) -> None:
+                                                                ros_context: object, lockstep_drive: Drive,
+                                                                lockstep_agent: Callable[..., object]) -> None:
     from fuzzy_q_ros.nodes.learner_node import LearnerNode
 
     written = tmp_path / "never.npz"
@@ -65,7 +39,8 @@ def test_eval_mode_acts_greedily_and_learns_and_writes_nothing(random_checkpoint
         learner = node.agent.learner
     finally:
         node.destroy_node()
-    greedy_commands, _ = lockstep_drive(GreedyAgent(load_learner(random_checkpoint)), False, STEPS)
+    greedy = lockstep_agent(NavigationAgent(load_learner(random_checkpoint), StateDesign(), learn=False))
+    greedy_commands, _ = lockstep_drive(greedy, False, STEPS)
     assert commands == greedy_commands
     assert len(set(commands)) > 10, "the random rule base's greedy heading varies with the state"
     saved = load_learner(random_checkpoint)

@@ -29,7 +29,6 @@ from sensor_msgs.msg import LaserScan  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from fuzzy_q_ros.core.checkpoint import load_learner, save_learner  # noqa: E402
-from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner  # noqa: E402
 from fuzzy_q_ros.geometry import PlanarPose  # noqa: E402
 from fuzzy_q_ros.navigation.agent import NavigationAgent  # noqa: E402
 from fuzzy_q_ros.navigation.driving import DriveSettings, DrivingPolicy, RangeScan  # noqa: E402
@@ -44,19 +43,9 @@ NS = 1_000_000_000
 
 
 @pytest.fixture(scope="module")
-def random_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A full rule base of the default design with random consequents: its greedy heading varies with the state."""
-    learner = FuzzyQLearner(StateDesign().rule_base(), FQLConfig(seed=3))
-    learner.value_function.q[...] = np.random.default_rng(3).normal(size=learner.value_function.q.shape)
-    return save_learner(tmp_path_factory.mktemp("policy") / "random.npz", learner)
-
-
-@pytest.fixture(scope="module")
-def random_diff_drive_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The same random rule base recorded as trained for the diff_drive robot."""
-    learner = FuzzyQLearner(StateDesign().rule_base(), FQLConfig(seed=3))
-    learner.value_function.q[...] = np.random.default_rng(3).normal(size=learner.value_function.q.shape)
-    return save_learner(tmp_path_factory.mktemp("policy") / "random_diff_drive.npz", learner,
+def random_diff_drive_checkpoint(tmp_path_factory: pytest.TempPathFactory, random_checkpoint: Path) -> Path:
+    """``random_checkpoint``'s rule base recorded as trained for the diff_drive robot."""
+    return save_learner(tmp_path_factory.mktemp("policy") / "random_diff_drive.npz", load_learner(random_checkpoint),
                         task={"robot": "diff_drive"})
 
 
@@ -64,8 +53,9 @@ class Robot:
     """The test's side of the standard topics: publishes scan, odometry, goal and clock; records commands,
     goal statuses and diagnostics."""
 
-    def __init__(self, context: object, stamped: bool = False) -> None:
+    def __init__(self, context: object, spin_until: Callable[..., None], stamped: bool = False) -> None:
         self.node = rclpy.create_node("robot", context=context)
+        self.spin_until = spin_until
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         reliable = st.GOAL_QOS
@@ -99,10 +89,8 @@ class Robot:
         self.diagnostics.extend(status for status in msg.status if status.name == "policy_node")
 
     def until(self, predicate: Callable[[], bool], what: str, timeout: float = 20.0) -> None:
-        end = self.node.get_clock().now().nanoseconds + int(timeout * NS)
-        while not predicate():
-            assert self.node.get_clock().now().nanoseconds < end, f"timed out waiting for {what}"
-            self.executor.spin_once(timeout_sec=0.05)
+        """Spin this side's executor (and the policy node on it) until ``predicate()`` holds."""
+        self.spin_until(self.executor, predicate, what, timeout=timeout)
 
     def connected(self, *publishers: object) -> None:
         self.until(lambda: all(p.get_subscription_count() > 0 for p in publishers)
@@ -114,8 +102,8 @@ class Robot:
 
 
 @pytest.fixture
-def robot(ros_context: object) -> Iterator[Robot]:
-    robot = Robot(ros_context)
+def robot(ros_context: object, spin_until: Callable[..., None]) -> Iterator[Robot]:
+    robot = Robot(ros_context, spin_until)
     yield robot
     robot.close()
 
@@ -208,14 +196,14 @@ class Lidar(NamedTuple):
                                    Lidar(720, 2 * math.pi, False, True), Lidar(270, 1.5 * math.pi, False, False)],
                          ids=["90", "360-clockwise-stamped", "720-stamped", "270-of-270deg"])
 def test_any_lidar_drives_the_policy(random_checkpoint: Path, random_diff_drive_checkpoint: Path,
-                                    ros_context: object, lidar: Lidar) -> None:
+                                    ros_context: object, lidar: Lidar, spin_until: Callable[..., None]) -> None:
     """Lidars of 90, 360 (clockwise) and 720 beams, and 270 beams over 270°: each command is the in-process
     DrivingPolicy's on the same decoded scan (sectors by angle; the blind rear sector at unseen_clearance), with
     REP 117 values in the scan (+inf no return, NaN) and TwistStamped (a diff_drive checkpoint) for two of them."""
     beams, field_of_view, clockwise, stamped = lidar
     drive = "diff_drive" if stamped else "omni"
     checkpoint = random_diff_drive_checkpoint if stamped else random_checkpoint
-    robot = Robot(ros_context, stamped=stamped)
+    robot = Robot(ros_context, spin_until, stamped=stamped)
     node = policy_node(ros_context, checkpoint=str(checkpoint), trigger="scan", stamped=stamped,
                        max_linear_speed=0.22, max_angular_speed=2.84, drive=drive, robot_radius=0.105)
     robot.executor.add_node(node)
@@ -300,8 +288,8 @@ def test_safety_zero_commands_and_bad_input(random_checkpoint: Path, robot: Robo
     robot.until(lambda: robot.commands[-1][1] == (0.0, 0.0, 0.0), "the stop at shutdown")
 
 
-def test_a_stale_scan_stops_the_robot_within_two_control_periods(random_checkpoint: Path,
-                                                                 ros_context: object) -> None:
+def test_a_stale_scan_stops_the_robot_within_two_control_periods(random_checkpoint: Path, ros_context: object,
+                                                                 spin_until: Callable[..., None]) -> None:
     """The node in its own process from config/policy_node.yaml with use_sim_time; the test publishes /clock
     (10 ms of sim time per iteration), odometry throughout and scans until sim time 2 s. TwistStamped commands
     carry the node's sim time: the first zero command comes within two control periods of the last scan
@@ -312,7 +300,7 @@ def test_a_stale_scan_stops_the_robot_within_two_control_periods(random_checkpoi
         [sys.executable, "-m", "fuzzy_q_ros.nodes.policy_node", "--ros-args", "--params-file", str(CONFIG),
          "-p", f"checkpoint:={random_checkpoint}", "-p", "use_sim_time:=true", "-p", "stamped:=true",
          "-p", f"control_period:={period}", "-p", f"input_timeout:={period}"], stderr=subprocess.PIPE, text=True)
-    robot = Robot(ros_context, stamped=True)
+    robot = Robot(ros_context, spin_until, stamped=True)
     interrupted = False
     scan = st.encode_laser_scan(np.full(360, 3.0), angle_min=0.0, angle_increment=2 * math.pi / 360, range_min=0.12,
                                 range_max=3.5)
