@@ -56,7 +56,9 @@ from fuzzy_q_ros.navigation.defaults import (
     TRIAL_LEARNERS,
     learner_config,
 )
+from fuzzy_q_ros.navigation.designs import full_consequents
 from fuzzy_q_ros.navigation.evaluation import evaluate
+from fuzzy_q_ros.navigation.lifecycle import check_ranks, refuse_unholdable
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import TrainConfig, train
 from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
@@ -70,6 +72,14 @@ TRIAL_CURVE_EVERY = 5
 """Episodes between a fuzzy learner's training-curve points in a trial (finer than the in-process default
 :data:`~fuzzy_q_ros.navigation.defaults.CURVE_EVERY`, so that short trials too have a curve)."""
 SPEC_KEYS = {"base", "grid", "samples", "seeds"}
+MAX_TRIALS = 10_000
+"""Trials a sweep specification may expand to, counted before anything is expanded: months of a two-worker sweep
+at the default budget; a spec beyond it (a 10-value grid of 12 parameters is 10^12 points) is refused, naming the
+count, instead of hanging in the expansion."""
+MAX_TRIAL_STEPS = 10**9
+"""Largest training budget of one trial (days of one worker at the in-process rate)."""
+MAX_EVAL_EPISODES = 10**6
+"""Largest greedy evaluation of one trial."""
 DISTRIBUTIONS = ("uniform", "log_uniform", "integer", "choice")
 
 
@@ -113,14 +123,20 @@ class Trial:
             raise FuzzyQError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
         for name in ("seed", "obstacles", "eval_seed"):
             _integer(name, getattr(self, name), 0)
-        for name in ("steps", "eval_episodes"):
+        for name, most in (("steps", MAX_TRIAL_STEPS), ("eval_episodes", MAX_EVAL_EPISODES)):
             _integer(name, getattr(self, name), 1)
+            if getattr(self, name) > most:
+                raise FuzzyQError(f"{name} must be <= {most:,}, got {getattr(self, name):,}")
         object.__setattr__(self, "ranks", tuple(int(rank) for rank in self.ranks))
         object.__setattr__(self, "design", dict(self.design))
         object.__setattr__(self, "hyper", dict(self.hyper))
         if self.learner == "scratch" and self.design:
             raise FuzzyQError("learner scratch learns the default design by its recipe: it takes no design.<field>")
-        self.state_design()
+        design = self.state_design()
+        if self.learner in ("full", "reduced"):
+            refuse_unholdable(full_consequents(design), f"learner {self.learner}: the full rule base of this design")
+        if self.learner in ("reduced", "scratch"):
+            check_ranks(self.ranks, design, "ranks")
         if self.learner in PEERS:
             if self.design or self.ranks != DEFAULT_RANKS:
                 raise FuzzyQError(f"learner {self.learner} is a peer on the env's default features: it takes no "
@@ -243,12 +259,19 @@ def expand(spec: Mapping[str, Any]) -> list[Trial]:
         if not isinstance(values, Sequence) or isinstance(values, str) or not values:
             raise FuzzyQError(f"grid.{name} must be a non-empty list of values")
     samples = _mapping(spec, "samples")
-    points = [dict(zip(grid, combination, strict=True)) for combination in itertools.product(*grid.values())]
-    if samples:
-        points = (points if grid else []) + _samples(samples)
     seeds = spec.get("seeds", [base.get("seed", 0)])
     if not isinstance(seeds, Sequence) or isinstance(seeds, str) or not seeds:
         raise FuzzyQError("seeds must be a non-empty list of training seeds")
+    if samples:
+        _integer("samples.count", samples.get("count"), 1)
+    grid_points = math.prod(len(values) for values in grid.values())
+    count = ((grid_points if grid else 0) + samples["count"] if samples else grid_points) * len(seeds)
+    if count > MAX_TRIALS:
+        raise FuzzyQError(f"the specification expands to {count:,} trials, more than the {MAX_TRIALS:,} a sweep "
+                          "runs; split it or narrow the grid, samples or seeds")
+    points = [dict(zip(grid, combination, strict=True)) for combination in itertools.product(*grid.values())]
+    if samples:
+        points = (points if grid else []) + _samples(samples)
     trials: dict[str, Trial] = {}
     for point, seed in itertools.product(points, seeds):
         trial = _trial({**base, **point, "seed": seed})

@@ -23,6 +23,10 @@ from fuzzy_q_ros.errors import FuzzyQError
 NAME = "sweep"
 HELP = "run a sweep of in-process training trials (grid and random samples, many seeds) on a local Ray or a cluster"
 DEFAULT_WORKERS = 2
+MAX_SPEC_BYTES = 4 * 2**20
+"""Size of a specification file, checked before it is parsed (a specification is a few lines)."""
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""libyaml's safe loader where PyYAML has it (a large list parses in seconds, not minutes), else PyYAML's."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,7 +45,10 @@ def run(args: argparse.Namespace) -> int:
     from fuzzy_q_ros.orchestration.sweep import plot, run_sweep
 
     try:
-        spec = yaml.safe_load(args.spec.read_text())
+        size = args.spec.stat().st_size
+        if size > MAX_SPEC_BYTES:
+            raise FuzzyQError(f"{args.spec} holds {size:,} bytes, more than the {MAX_SPEC_BYTES:,} of a specification")
+        spec = yaml.load(args.spec.read_text(), Loader=SAFE_LOADER)
     except OSError as error:
         raise FuzzyQError(f"cannot read {args.spec}: {error.strerror}") from None
     except UnicodeDecodeError as error:
