@@ -1,4 +1,5 @@
-"""The one reading of a range beam (REP 117), shared by every decoder of a ``sensor_msgs/LaserScan``.
+"""The one reading of a range beam (REP 117), by which the one decoder of a ``sensor_msgs/LaserScan``
+(:func:`msg_tools.conversions.scan.decode_laser_scan`) reads every scan.
 
 A beam's value is one of three things:
 
@@ -11,7 +12,7 @@ A beam's value is one of three things:
   sends one, refuses the whole scan as not the simulator's (its transition cannot be paired, so it is counted and
   skipped).
 
-Pure numpy, no ROS: the unit tests and every decoder read beams through :func:`read_beams`.
+Pure numpy, no ROS: the unit tests and the decoder read beams through :func:`read_beams`.
 """
 
 from __future__ import annotations

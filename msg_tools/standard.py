@@ -2,9 +2,10 @@
 ``nav_msgs/Odometry`` ``/odom``, ``geometry_msgs/PoseStamped`` ``/goal_pose`` and ``/cmd_vel`` as ``Twist`` or
 ``TwistStamped`` (docs/deploy.md).
 
-The decoders keep what the robot sent (REP 117 range values ±inf and NaN stay as they are; frames are returned
-for the caller to check) and refuse only what cannot be read: a message of the wrong type, non-finite angle fields,
-a pose that is not finite, an orientation that is no rotation. Planar poses: :class:`fuzzy_q_ros.geometry.PlanarPose`
+A robot's ``/scan`` is decoded by the one LaserScan decoder, :func:`msg_tools.conversions.scan.decode_laser_scan`
+(any beam count, any angles, the REP 117 beam rule); this module encodes one for tests and simulators. The pose
+decoders keep the frame for the caller to check and refuse only what cannot be read: a message of the wrong type, a
+pose that is not finite, an orientation that is no rotation. Planar poses: :class:`fuzzy_q_ros.geometry.PlanarPose`
 (REP 103 axes, yaw from the quaternion) with their stamp and frame as :class:`fuzzy_q_ros.geometry.StampedPose`.
 """
 
@@ -12,7 +13,6 @@ from __future__ import annotations
 
 import array
 import math
-from typing import NamedTuple
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -24,7 +24,6 @@ from sensor_msgs.msg import LaserScan
 
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.geometry import PlanarPose, StampedPose
-from msg_tools.beams import read_beams
 
 SCAN_TOPIC = "/scan"
 ODOM_TOPIC = "/odom"
@@ -46,25 +45,8 @@ STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryP
 """/fuzzy_q/goal_status: the latest status, latched for late subscribers."""
 
 _NS_PER_S = 1_000_000_000
-MAX_BEAMS = 65_536
-"""Most beams a scan may have (a 0.01° lidar has 36,000): a larger one is refused before any array is built."""
 MAX_COORDINATE = 1e6
 """Largest planar coordinate of a pose (m): a robot and its goal are within a thousand kilometres of the origin."""
-
-
-class ScanArrays(NamedTuple):
-    """A LaserScan as arrays, its beams read by the REP 117 rule of :func:`msg_tools.beams.read_beams`: ``ranges``
-    (K,) float64 m, finite, ``measured`` (K,) bool (False for ``NaN`` and finite values outside the limits), beam i
-    at ``angle_min + i·angle_increment`` rad in ``frame_id``, the limits ``range_min`` / ``range_max`` (m)."""
-
-    ranges: np.ndarray
-    measured: np.ndarray
-    angle_min: float
-    angle_increment: float
-    range_min: float
-    range_max: float
-    stamp_ns: int
-    frame_id: str
 
 
 def _ns(stamp: Time) -> int:
@@ -90,27 +72,6 @@ def yaw_of(q: Quaternion) -> float:
 def quaternion_of(yaw: float) -> Quaternion:
     """The quaternion of a rotation by ``yaw`` (rad) about +z."""
     return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
-
-
-def decode_laser_scan(msg: LaserScan) -> ScanArrays:
-    """A LaserScan as :class:`ScanArrays`; no beams or more than :data:`MAX_BEAMS`, non-finite angle fields or
-    limits, a zero increment with more than one beam -> FuzzyQError."""
-    if not isinstance(msg, LaserScan):
-        raise FuzzyQError(f"expected a sensor_msgs/LaserScan, got {type(msg).__name__}")
-    if not 0 < len(msg.ranges) <= MAX_BEAMS:
-        raise FuzzyQError(f"scan has {len(msg.ranges)} beams, expected 1 to {MAX_BEAMS}")
-    ranges = np.frombuffer(msg.ranges, dtype=np.float32).astype(np.float64)
-    angle_min, increment = float(msg.angle_min), float(msg.angle_increment)
-    if not (math.isfinite(angle_min) and math.isfinite(increment)):
-        raise FuzzyQError(f"scan angles must be finite, got angle_min {angle_min}, angle_increment {increment}")
-    if ranges.size > 1 and increment == 0.0:
-        raise FuzzyQError(f"scan of {ranges.size} beams has angle_increment 0")
-    range_min, range_max = float(msg.range_min), float(msg.range_max)
-    if not (math.isfinite(range_min) and math.isfinite(range_max) and 0.0 <= range_min < range_max):
-        raise FuzzyQError(f"scan limits must satisfy 0 <= range_min < range_max, got {range_min}, {range_max}")
-    readings = read_beams(ranges, range_min, range_max)
-    return ScanArrays(readings.ranges, readings.measured, angle_min, increment, range_min, range_max,
-                      _ns(msg.header.stamp), msg.header.frame_id)
 
 
 def encode_laser_scan(ranges: ArrayLike, *, angle_min: float, angle_increment: float, range_min: float,

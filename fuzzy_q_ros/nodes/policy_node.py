@@ -107,7 +107,7 @@ class PolicyNode(Node):
     def on_scan(self, msg: LaserScan) -> None:
         received = time.perf_counter()
         try:
-            scan = st.decode_laser_scan(msg)
+            scan = cv.decode_laser_scan(msg)
         except FuzzyQError as error:
             self.reject(st.SCAN_TOPIC, "malformed", error)
             return

@@ -9,6 +9,8 @@ is a scalar comparison or one vectorised numpy pass.
 The four messages of a lockstep step also have a serialized form (:mod:`msg_tools.cdr`): ``serialize_scan``,
 ``serialize_goal``, ``serialize_step`` and ``serialize_command`` give the bytes of the message the matching
 ``encode_*`` builds, and ``decode_scan``, ``decode_goal``, ``decode_step`` and ``decode_command`` take either.
+Every LaserScan, a robot's too, is decoded by ``decode_laser_scan``; ``decode_scan`` is it with the checks of the
+simulator's ring scan on top.
 """
 
 from msg_tools.conversions.diagnostics import MAX_COUNT, parse_count, parse_value
@@ -27,10 +29,12 @@ from msg_tools.conversions.reports import (
 )
 from msg_tools.conversions.reset import MAX_SEED, decode_reset, encode_reset
 from msg_tools.conversions.scan import (
+    MAX_BEAMS,
     Goal,
     Scan,
     beam_angles,
     decode_goal,
+    decode_laser_scan,
     decode_scan,
     encode_goal,
     encode_scan,
@@ -113,6 +117,7 @@ __all__ = [
     "EPISODE_STATUS_NAME",
     "EPISODE_TOPIC",
     "GOAL_TOPIC",
+    "MAX_BEAMS",
     "MAX_COUNT",
     "MAX_SEED",
     "MAX_STAMP_NS",
@@ -145,6 +150,7 @@ __all__ = [
     "decode_counters",
     "decode_episodes",
     "decode_goal",
+    "decode_laser_scan",
     "decode_pose",
     "decode_reduction",
     "decode_reset",

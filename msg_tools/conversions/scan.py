@@ -1,11 +1,17 @@
 """``/scan`` and ``/goal``: the ring of range readings and the goal, both as ``sensor_msgs/LaserScan``.
 
-Decoded LaserScan: its beams are read by the one REP 117 rule of :func:`msg_tools.beams.read_beams` (``+inf``: no
-return, read as ``range_max``; ``-inf``: too close, read as ``range_min``; ``NaN`` and finite values outside the
-limits: not measurements, never read as a distance), which the learner, the driving policy and the recording all
-decode with. So ``Scan.ranges`` is always finite, in ``[range_min, range_max]``; ``returned`` says which beams saw
-something and ``measured`` which are measurements at all. The goal is a one-beam LaserScan: its angle is the
-bearing, its range the distance.
+One decoder of a LaserScan, :func:`decode_laser_scan`, makes every scan a :class:`Scan`: any robot's ``/scan`` for
+the policy node (any beam count, any angles) and, through :func:`decode_scan`, the simulator's ring for the learner
+and the recording. It refuses what no LaserScan may be (no beams or too many, non-finite ``angle_min`` or
+``angle_increment``, a zero increment with several beams, limits that are not ``0 <= range_min < range_max``) and
+reads the beams by the one REP 117 rule of :func:`msg_tools.beams.read_beams` (``+inf``: no return, read as
+``range_max``; ``-inf``: too close, read as ``range_min``; ``NaN`` and finite values outside the limits: not
+measurements, never read as a distance). So ``Scan.ranges`` is always finite, in ``[range_min, range_max]``;
+``returned`` says which beams saw something and ``measured`` which are measurements at all. :func:`decode_scan` adds
+what the simulator's scan also is, and a robot's driver need not be: the expected beam count, an intensity count of
+0 or K and an ``angle_max`` that is ``angle_min + (K-1)·angle_increment``.
+
+The goal is a one-beam LaserScan: its angle is the bearing, its range the distance.
 """
 
 from __future__ import annotations
@@ -27,6 +33,8 @@ from msg_tools.conversions.stamps import parts_to_ns, stamp_parts
 from msg_tools.conversions.topics import ROBOT_FRAME
 
 _ANGLE_TOLERANCE = 1e-4
+MAX_BEAMS = 65_536
+"""Most beams a scan may have (a 0.01° lidar has 36,000): a larger one is refused before its beams are read."""
 _NO_INTENSITIES = np.zeros(0, dtype=np.float32)
 
 
@@ -35,8 +43,8 @@ class Scan(NamedTuple):
 
     ``ranges`` (K,) float64 m, finite, in ``[range_min, range_max]`` (no return -> ``range_max``); ``returned``
     (K,) bool, True where the beam hit something; ``measured`` (K,) bool, False where the value is not a measurement
-    (``NaN``, a finite value outside the limits); beam i points at ``angle_min + i * angle_increment`` (rad, robot
-    frame).
+    (``NaN``, a finite value outside the limits); beam i points at ``angle_min + i * angle_increment`` (rad) in
+    ``frame_id`` (the robot frame for the simulator's scans), stamped ``stamp_ns``.
     """
 
     ranges: np.ndarray
@@ -47,6 +55,7 @@ class Scan(NamedTuple):
     range_min: float
     range_max: float
     stamp_ns: int
+    frame_id: str
     scan_time: float = 0.0
     """Seconds between two scans as the sender declares it (the sim's ``control_period``; 0: not given)."""
 
@@ -115,10 +124,15 @@ def serialize_scan(ranges: ArrayLike, **geometry: Any) -> bytes:
     return cdr.laser_scan(ring_scan_fields(ranges, **geometry))
 
 
-def scan_fields(msg: LaserScan | bytes) -> cdr.ScanFields:
-    """The fields of a LaserScan, from the message or its serialized form (malformed bytes -> FuzzyQError)."""
+def scan_fields(msg: LaserScan | bytes | cdr.ScanFields) -> cdr.ScanFields:
+    """The fields of a LaserScan, from the message, its serialized form or the fields themselves (malformed bytes,
+    any other type -> FuzzyQError)."""
+    if isinstance(msg, cdr.ScanFields):
+        return msg
     if isinstance(msg, bytes):
         return cdr.read_laser_scan(msg)
+    if not isinstance(msg, LaserScan):
+        raise FuzzyQError(f"expected a sensor_msgs/LaserScan, got {type(msg).__name__}")
     stamp = msg.header.stamp
     return cdr.ScanFields(stamp.sec, stamp.nanosec, msg.header.frame_id, msg.angle_min, msg.angle_max,
                           msg.angle_increment, msg.time_increment, msg.scan_time, msg.range_min, msg.range_max,
@@ -126,14 +140,41 @@ def scan_fields(msg: LaserScan | bytes) -> cdr.ScanFields:
                           np.frombuffer(msg.intensities, dtype=np.float32))
 
 
-def decode_scan(msg: LaserScan | bytes | cdr.ScanFields, expected_beams: int | None = None) -> Scan:
-    """A LaserScan (message, serialized, or its :func:`scan_fields`) as a :class:`Scan`; wrong beam count,
-    inconsistent or non-finite angle fields, bad limits -> FuzzyQError."""
-    fields = msg if isinstance(msg, cdr.ScanFields) else scan_fields(msg)
-    raw = fields.ranges
-    beams = raw.size
+def decode_laser_scan(msg: LaserScan | bytes | cdr.ScanFields) -> Scan:
+    """Any LaserScan (message, serialized, or its :func:`scan_fields`) as a :class:`Scan`: the checks every
+    LaserScan must pass and the REP 117 beam rule (module docstring), for any beam count and angles; ``angle_max``
+    and the intensities are not read. Not a LaserScan, no beams or more than :data:`MAX_BEAMS`, non-finite
+    ``angle_min`` or ``angle_increment``, a zero increment with several beams, limits that are not
+    ``0 <= range_min < range_max`` (finite) -> FuzzyQError."""
+    fields = scan_fields(msg)
+    beams = fields.ranges.size
     if beams == 0:
         raise FuzzyQError("scan has no beams")
+    if beams > MAX_BEAMS:
+        raise FuzzyQError(f"scan has {beams} beams, expected at most {MAX_BEAMS}")
+    angle_min, increment = float(fields.angle_min), float(fields.angle_increment)
+    if not (math.isfinite(angle_min) and math.isfinite(increment)):
+        raise FuzzyQError(f"scan angles must be finite, got angle_min {angle_min}, angle_increment {increment}")
+    if beams > 1 and increment == 0.0:
+        raise FuzzyQError(f"scan of {beams} beams has angle_increment 0")
+    range_min, range_max = float(fields.range_min), float(fields.range_max)
+    if not (math.isfinite(range_min) and math.isfinite(range_max) and 0.0 <= range_min < range_max):
+        raise FuzzyQError(f"scan limits must satisfy 0 <= range_min < range_max (finite), got {range_min}, {range_max}")
+    readings = read_beams(fields.ranges, range_min, range_max)
+    scan_time = float(fields.scan_time)
+    return Scan(*readings, angle_min, increment, range_min, range_max,
+                parts_to_ns(fields.stamp_sec, fields.stamp_nanosec), fields.frame_id,
+                scan_time if math.isfinite(scan_time) else 0.0)
+
+
+def decode_scan(msg: LaserScan | bytes | cdr.ScanFields, expected_beams: int | None = None) -> Scan:
+    """The simulator's ring scan (message, serialized, or its :func:`scan_fields`) as a :class:`Scan`:
+    :func:`decode_laser_scan` after the checks of a scan the simulator sent (module docstring). A beam count other
+    than ``expected_beams`` (when given), an intensity count other than 0 or K, a non-finite ``angle_max`` or one
+    that is not ``angle_min + (K-1)·angle_increment`` (within 1e-4 rad), or what :func:`decode_laser_scan` refuses
+    -> FuzzyQError."""
+    fields = scan_fields(msg)
+    beams = fields.ranges.size
     if expected_beams is not None and beams != expected_beams:
         raise FuzzyQError(f"scan has {beams} beams, expected {expected_beams}")
     if fields.intensities.size not in (0, beams):
@@ -145,15 +186,7 @@ def decode_scan(msg: LaserScan | bytes | cdr.ScanFields, expected_beams: int | N
         raise FuzzyQError(
             f"scan angle_max {angle_max} != angle_min {angle_min} + {beams - 1} * angle_increment {increment}"
         )
-    if beams > 1 and increment == 0.0:
-        raise FuzzyQError(f"scan of {beams} beams has angle_increment 0")
-    range_min, range_max = fields.range_min, fields.range_max
-    if not (math.isfinite(range_min) and math.isfinite(range_max) and 0.0 <= range_min < range_max):
-        raise FuzzyQError(f"scan limits must satisfy 0 <= range_min < range_max (finite), got {range_min}, {range_max}")
-    readings = read_beams(raw, range_min, range_max)
-    scan_time = float(fields.scan_time)
-    return Scan(*readings, angle_min, increment, range_min, range_max,
-                parts_to_ns(fields.stamp_sec, fields.stamp_nanosec), scan_time if math.isfinite(scan_time) else 0.0)
+    return decode_laser_scan(fields)
 
 
 class Goal(NamedTuple):
@@ -190,7 +223,7 @@ def serialize_goal(
 def decode_goal(msg: LaserScan | bytes | cdr.ScanFields) -> Goal:
     """A one-beam goal LaserScan (message, serialized, or its :func:`scan_fields`) as a :class:`Goal`; no beam,
     several beams, non-finite -> FuzzyQError."""
-    fields = msg if isinstance(msg, cdr.ScanFields) else scan_fields(msg)
+    fields = scan_fields(msg)
     if fields.ranges.size != 1:
         raise FuzzyQError(f"goal message must have exactly one beam, got {fields.ranges.size}")
     bearing, distance = fields.angle_min, float(fields.ranges[0])
