@@ -230,7 +230,9 @@ def test_any_lidar_drives_the_policy(random_checkpoint: Path, random_diff_drive_
                                        range_max=3.5, stamp_ns=index)
             robot.scan_pub.publish(msg)
             robot.until(lambda i=index: len(robot.commands) > i, "a command")
-            expected = reference.decide(RangeScan(*st.decode_laser_scan(msg)[:4]), pose)
+            scan = cv.decode_laser_scan(msg)
+            expected = reference.decide(RangeScan(scan.ranges, scan.measured, scan.angle_min, scan.angle_increment),
+                                        pose)
             stamp, command = robot.commands[-1]
             assert command == pytest.approx(expected.command, abs=1e-12)
             assert (stamp >= 0) == stamped
@@ -410,7 +412,7 @@ def test_any_scan_odometry_or_goal_is_used_or_rejected_with_a_reason(ros_context
     try:
         check()
         huge = LaserScan(angle_min=0.0, angle_increment=1e-4, range_min=0.0, range_max=1.0)
-        huge.ranges = [1.0] * (st.MAX_BEAMS + 1)
+        huge.ranges = [1.0] * (cv.MAX_BEAMS + 1)
         node.on_scan(huge)
         assert node.counters["rejected /scan: malformed"] > 0
         assert node.counters["decisions"] > 10 and node.counters["rejected /odom: malformed"] > 10
