@@ -47,6 +47,9 @@ MAX_CHECKPOINT_BYTES = 2**31
 MAX_META_BYTES = 2**24
 MAX_ENTRIES = 4096
 MAX_COUNTER = 2**63 - 1
+NUMERIC_KINDS = frozenset("fiu")
+"""The numpy dtype kinds a checkpoint array may have (real floats, signed and unsigned integers): strings, complex
+numbers, booleans, dates and raw bytes are refused from the header, before any reader would cast them."""
 NPY_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
 FORMAT_NAME = "fuzzy_q_ros.core.checkpoint"
 FORMAT_VERSION = 1
@@ -136,6 +139,9 @@ def check_archive(path: Path, archive: zipfile.ZipFile) -> None:
             header = entry.tell()
         if dtype.hasobject:
             raise FuzzyQError(f"checkpoint {path}: entry {info.filename!r} holds objects (pickle), refused")
+        if dtype.kind not in NUMERIC_KINDS:
+            raise FuzzyQError(f"checkpoint {path}: entry {info.filename!r} holds {dtype} values; a checkpoint's "
+                              "arrays are real floating point or integers")
         declared = math.prod(shape) * dtype.itemsize
         if declared + header != info.file_size:
             raise FuzzyQError(f"checkpoint {path}: entry {info.filename!r} declares shape {shape} of {dtype} "

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import subprocess
 import tracemalloc
 import zipfile
@@ -148,3 +149,17 @@ def test_compress_out_a_directory_exits_2_without_traceback(good: Path, tmp_path
     done = fuzzy_q("compress", "--checkpoint", good, "--ranks", "2,2,1,3", "--out", tmp_path)
     assert done.returncode == 2, done.stderr
     assert "is a directory" in done.stderr and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize("dtype", ["<U8", "complex128", "bool", "datetime64[s]", "V8"])
+def test_arrays_that_are_not_real_numbers_are_refused_naming_the_entry(good: Path, tmp_path: Path, dtype: str,
+                                                                        fuzzy_q: FuzzyQ) -> None:
+    """``q`` stored as strings or complex numbers was once cast by the readers (a ComplexWarning at most) and
+    accepted by eval, compress, the learner and policy_node: every reader goes through this check."""
+    entries = entries_of(good)
+    q = np.load(io.BytesIO(entries["q.npy"]))
+    entries["q.npy"] = npy(np.zeros(q.shape, dtype=dtype))
+    forged = write_zip(tmp_path / "forged.npz", entries)
+    refused(forged, re.escape(f"entry 'q.npy' holds {np.dtype(dtype)} values"))
+    done = fuzzy_q("compress", "--checkpoint", forged, "--ranks", "2,2,1,3", "--out", tmp_path / "out.npz")
+    assert done.returncode == 2 and "entry 'q.npy'" in done.stderr and "Traceback" not in done.stderr, done.stderr
