@@ -10,6 +10,7 @@ import json
 import subprocess
 import sys
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -25,16 +26,13 @@ pytestmark = pytest.mark.slow
 RERUN = str(Path(sys.executable).with_name("rerun"))
 EPISODES = 6
 RUN_TIMEOUT_S = 240
-
-
-def train(out: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(out), *args],
-                          capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
 
 
 @pytest.mark.timeout(RUN_TIMEOUT_S + 120)
-def test_a_training_bag_reads_back_with_the_published_counts(tmp_path: Path) -> None:
-    done = train(tmp_path, "--episodes", str(EPISODES), "--seed", "3", "--eval-episodes", "0", "--bag", "--json")
+def test_a_training_bag_reads_back_with_the_published_counts(tmp_path: Path, fuzzy_q: FuzzyQ) -> None:
+    done = fuzzy_q("train", "--out", tmp_path, "--episodes", str(EPISODES), "--seed", "3", "--eval-episodes", "0",
+                   "--bag", "--json", timeout=RUN_TIMEOUT_S)
     assert done.returncode == 0, done.stderr[-3000:]
     summary = json.loads((tmp_path / "summary.json").read_text())
     sim, learner = summary["counters"]["sim_node"], summary["counters"]["learner_node"]
@@ -74,8 +72,8 @@ def test_a_training_bag_reads_back_with_the_published_counts(tmp_path: Path) -> 
     assert verify.returncode == 0, verify.stderr[-3000:]
 
 
-def test_an_existing_bag_directory_is_refused(tmp_path: Path) -> None:
+def test_an_existing_bag_directory_is_refused(tmp_path: Path, fuzzy_q: FuzzyQ) -> None:
     (tmp_path / "bag").mkdir()
-    done = train(tmp_path, "--episodes", "1", "--bag")
+    done = fuzzy_q("train", "--out", tmp_path, "--episodes", "1", "--bag", timeout=RUN_TIMEOUT_S)
     assert done.returncode == 2 and "--bag" in done.stderr and "exists already" in done.stderr
     assert "Traceback" not in done.stderr and not (tmp_path / "summary.json").exists()

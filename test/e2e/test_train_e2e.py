@@ -9,6 +9,7 @@ import json
 import re
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -23,18 +24,23 @@ RERUN = str(Path(sys.executable).with_name("rerun"))
 EPISODES = 6
 RUN_TIMEOUT_S = 240
 """A few episodes take 5-10 s on a 2-core machine, most of it the start-up of the three nodes."""
-
-
-def train(out: Path, *args: str) -> tuple[dict, dict]:
-    """`fuzzy_q train --out OUT ARGS --json`: the printed summary and summary.json."""
-    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(out), *args, "--json"],
-                          capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
-    assert done.returncode == 0, done.stderr[-3000:]
-    return json.loads(done.stdout), json.loads((out / "summary.json").read_text())
+FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
+Train = Callable[..., tuple[dict, dict]]
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict, dict]:
+def train(fuzzy_q: FuzzyQ) -> Train:
+    """``train(OUT, ARGS…)``: `fuzzy_q train --out OUT ARGS --json` run to a successful end, giving the printed
+    summary and summary.json, so that each test states only the options it is about."""
+    def run_train(out: Path, *args: str) -> tuple[dict, dict]:
+        done = fuzzy_q("train", "--out", out, *args, "--json", timeout=RUN_TIMEOUT_S)
+        assert done.returncode == 0, done.stderr[-3000:]
+        return json.loads(done.stdout), json.loads((out / "summary.json").read_text())
+    return run_train
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory, train: Train) -> tuple[Path, dict, dict]:
     out = tmp_path_factory.mktemp("train")
     printed, summary = train(out, "--episodes", str(EPISODES), "--seed", "3", "--eval-episodes", "2")
     return out, printed, summary
@@ -97,9 +103,9 @@ def test_recording_reads_back_with_rerun(run: tuple[Path, dict, dict]) -> None:
     (["--episodes", "0"], "must be >= 1"),
     (["--episodes", "3", "--steps", "100"], "not allowed with argument"),
 ])
-def test_bad_arguments_are_refused_without_traceback(argv: list[str], message: str, tmp_path: Path) -> None:
-    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(tmp_path), *argv],
-                          capture_output=True, text=True, timeout=60)
+def test_bad_arguments_are_refused_without_traceback(argv: list[str], message: str, tmp_path: Path,
+                                                     fuzzy_q: FuzzyQ) -> None:
+    done = fuzzy_q("train", "--out", tmp_path, *argv, timeout=60)
     assert done.returncode == 2
     assert message in done.stderr
     assert "Traceback" not in done.stderr
@@ -107,7 +113,7 @@ def test_bad_arguments_are_refused_without_traceback(argv: list[str], message: s
 
 @pytest.mark.slow
 @pytest.mark.timeout(RUN_TIMEOUT_S + 60)
-def test_max_minutes_stops_at_the_first_episode_end_after_the_wall_time(tmp_path: Path) -> None:
+def test_max_minutes_stops_at_the_first_episode_end_after_the_wall_time(tmp_path: Path, train: Train) -> None:
     asked, seconds = 200_000, 3.0
     _, summary = train(tmp_path, "--steps", str(asked), "--max-minutes", str(seconds / 60), "--seed", "4",
                        "--eval-episodes", "0")
@@ -127,7 +133,8 @@ def test_max_minutes_stops_at_the_first_episode_end_after_the_wall_time(tmp_path
 
 @pytest.mark.slow
 @pytest.mark.timeout(2 * RUN_TIMEOUT_S)
-def test_resume_continues_from_the_checkpoint_s_global_step(run: tuple[Path, dict, dict], tmp_path: Path) -> None:
+def test_resume_continues_from_the_checkpoint_s_global_step(run: tuple[Path, dict, dict], tmp_path: Path,
+                                                            train: Train) -> None:
     first_out, _, first = run
     resumed_from = load_learner(first_out / "checkpoint.npz")
     start = resumed_from.global_step
@@ -147,13 +154,12 @@ def test_resume_continues_from_the_checkpoint_s_global_step(run: tuple[Path, dic
 
 @pytest.mark.slow
 @pytest.mark.timeout(RUN_TIMEOUT_S + 60)
-def test_the_run_says_its_domain_and_takes_one_given(tmp_path: Path) -> None:
+def test_the_run_says_its_domain_and_takes_one_given(tmp_path: Path, fuzzy_q: FuzzyQ) -> None:
     lease = reserve_domain()
     domain = lease.domain_id
     lease.release()
-    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(tmp_path), "--episodes", "2",
-                           "--domain", str(domain), "--eval-episodes", "0"],
-                          capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    done = fuzzy_q("train", "--out", tmp_path, "--episodes", "2", "--domain", str(domain), "--eval-episodes", "0",
+                   timeout=RUN_TIMEOUT_S)
     assert done.returncode == 0, done.stderr[-3000:]
     assert f"ROS_DOMAIN_ID {domain} " in done.stderr and f"ROS_DOMAIN_ID={domain} fuzzy_q topic list" in done.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -162,11 +168,10 @@ def test_the_run_says_its_domain_and_takes_one_given(tmp_path: Path) -> None:
     assert "stopped by --max-minutes" not in done.stdout
 
 
-def test_a_domain_another_run_holds_is_refused_with_the_reason(tmp_path: Path) -> None:
+def test_a_domain_another_run_holds_is_refused_with_the_reason(tmp_path: Path, fuzzy_q: FuzzyQ) -> None:
     lease = reserve_domain()
     try:
-        done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(tmp_path), "--episodes",
-                               "1", "--domain", str(lease.domain_id)], capture_output=True, text=True, timeout=120)
+        done = fuzzy_q("train", "--out", tmp_path, "--episodes", "1", "--domain", str(lease.domain_id), timeout=120)
     finally:
         lease.release()
     assert done.returncode == 2
