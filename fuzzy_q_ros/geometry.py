@@ -10,7 +10,11 @@ of the project.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
+
+TWO_PI = 2.0 * math.pi
+"""A full turn (rad)."""
 
 
 class PlanarPose(NamedTuple):

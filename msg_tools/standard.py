@@ -24,8 +24,8 @@ from sensor_msgs.msg import LaserScan
 
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.geometry import PlanarPose, StampedPose
+from msg_tools.conversions.stamps import NS_PER_S
 
-SCAN_TOPIC = "/scan"
 ODOM_TOPIC = "/odom"
 GOAL_POSE_TOPIC = "/goal_pose"
 CMD_VEL_TOPIC = "/cmd_vel"
@@ -44,19 +44,18 @@ STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryP
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """/fuzzy_q/goal_status: the latest status, latched for late subscribers."""
 
-_NS_PER_S = 1_000_000_000
 MAX_COORDINATE = 1e6
 """Largest planar coordinate of a pose (m): a robot and its goal are within a thousand kilometres of the origin."""
 
 
 def _ns(stamp: Time) -> int:
-    return stamp.sec * _NS_PER_S + stamp.nanosec
+    return stamp.sec * NS_PER_S + stamp.nanosec
 
 
 def _time(ns: int) -> Time:
     if ns < 0:
         raise FuzzyQError(f"a stamp must be >= 0 ns, got {ns}")
-    sec, nanosec = divmod(int(ns), _NS_PER_S)
+    sec, nanosec = divmod(int(ns), NS_PER_S)
     return Time(sec=sec, nanosec=nanosec)
 
 

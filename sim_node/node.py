@@ -96,7 +96,6 @@ BASE_FRAME = "base_footprint"
 """``child_frame_id`` of /odom, as a TurtleBot3 names its base on the ground."""
 LATENCY_WINDOW = 1000
 """Scans of the command-latency percentiles on /diagnostics."""
-DIAGNOSTICS_PERIOD_S = 1.0
 NODE_NAME = "sim_node"
 DEFAULT_POSE_EVERY_N_STEPS = 5
 REPUBLISH_AFTER_S = 1.0
@@ -180,7 +179,7 @@ class SimNode(Node):
         self._clock_pub = self.create_publisher(Clock, cv.CLOCK_TOPIC, cv.CLOCK_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
         self.hot = hot_path.HotCallbackGroup()
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_second)
+        self.create_timer(cv.DIAGNOSTICS_PERIOD_S, self.on_second)
         if standard:
             self._start_standard()
         else:

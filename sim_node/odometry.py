@@ -14,9 +14,7 @@ import math
 from typing import NamedTuple
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.geometry import PlanarPose
-
-TWO_PI = 2.0 * math.pi
+from fuzzy_q_ros.geometry import TWO_PI, PlanarPose
 
 
 class BodyTwist(NamedTuple):

@@ -12,6 +12,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError, check_choice, check_number
+from fuzzy_q_ros.geometry import TWO_PI
 from fuzzy_q_ros.task import (
     CONTROL_PERIOD,
     GOAL_RADIUS,
@@ -24,8 +25,6 @@ from fuzzy_q_ros.task import (
     ROBOT_RADIUS,
     ROBOTS,
 )
-
-TWO_PI = 2.0 * math.pi
 
 COMMAND_LIMIT = 1000.0
 """Largest magnitude of a commanded velocity component the world takes (m/s for ``vx``, ``vy``; rad/s for ``wz``).

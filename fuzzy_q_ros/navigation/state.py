@@ -42,9 +42,8 @@ from numpy.typing import ArrayLike
 from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.geometry import TWO_PI
 from fuzzy_q_ros.task import CONTROL_PERIOD, MAX_SPEED, MAX_YAW_RATE, ROBOT_RADIUS, ROBOTS
-
-TWO_PI = 2.0 * math.pi
 
 
 def wrap(angle: ArrayLike) -> np.ndarray | float:

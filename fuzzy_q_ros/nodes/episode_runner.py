@@ -47,7 +47,6 @@ from msg_tools import standard as st
 from msg_tools.parameters import declare_all
 
 NODE_NAME = "episode_runner"
-DIAGNOSTICS_PERIOD_S = 1.0
 POLL_PERIOD_S = 0.05
 """Wall-time period of the runner's own checks (connections, stalls)."""
 TERMINAL = ("goal", "collision", "timeout")
@@ -137,7 +136,7 @@ class EpisodeRunner(Node):
                                                   cv.STATE_SUBSCRIPTION_QOS)
         self._arena_sub = self.create_subscription(MarkerArray, cv.ARENA_TOPIC, self.on_arena, cv.ARENA_QOS)
         self.create_timer(POLL_PERIOD_S, self.on_poll)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
+        self.create_timer(cv.DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         s = self.settings
         self.get_logger().info(f"{s.episodes} episodes on seeds {s.first_seed}..{s.first_seed + s.episodes - 1}")
 

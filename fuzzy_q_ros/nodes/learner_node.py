@@ -72,7 +72,6 @@ from msg_tools import hot_path, rejections
 from msg_tools.parameters import declare_all
 
 NODE_NAME = "learner_node"
-DIAGNOSTICS_PERIOD_S = 1.0
 MATCH_POLL_S = 0.01
 ZERO = (0.0, 0.0, 0.0)
 RESYNC_AFTER_S = 1.0
@@ -119,7 +118,7 @@ class LearnerNode(Node):
                                           (DiagnosticArray, cv.STEP_TOPIC, self.on_step)):
             self.create_subscription(msg_type, topic, callback, cv.STATE_READER_QOS, callback_group=self.hot,
                                      raw=True)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_second)
+        self.create_timer(cv.DIAGNOSTICS_PERIOD_S, self.on_second)
         self._match_timer = self.create_timer(MATCH_POLL_S, self.flush_held)
         vf = self.lifecycle.learner.value_function
         self.get_logger().info(

@@ -49,7 +49,6 @@ from msg_tools.conversions.diagnostics import key_values
 from msg_tools.parameters import declare_all
 
 NODE_NAME = "policy_node"
-DIAGNOSTICS_PERIOD_S = 1.0
 ZERO = (0.0, 0.0, 0.0)
 
 
@@ -79,10 +78,10 @@ class PolicyNode(Node):
         self._status_pub = self.create_publisher(String, st.GOAL_STATUS_TOPIC, st.STATUS_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
         self.create_subscription(Odometry, st.ODOM_TOPIC, self.on_odom, st.SENSOR_QOS)
-        self.create_subscription(LaserScan, st.SCAN_TOPIC, self.on_scan, st.SENSOR_QOS)
+        self.create_subscription(LaserScan, cv.SCAN_TOPIC, self.on_scan, st.SENSOR_QOS)
         self.create_subscription(PoseStamped, st.GOAL_POSE_TOPIC, self.on_goal, st.GOAL_QOS)
         self.create_timer(settings.control_period, self.on_timer)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
+        self.create_timer(cv.DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
         self.set_status("idle")
         kind = "straight for the goal" if self.policy.learner is None else \
             f"greedily on the {self.policy.learner.value_function.checkpoint_kind} rule base of {settings.checkpoint}"
@@ -109,7 +108,7 @@ class PolicyNode(Node):
         try:
             scan = cv.decode_laser_scan(msg)
         except FuzzyQError as error:
-            self.reject(st.SCAN_TOPIC, "malformed", error)
+            self.reject(cv.SCAN_TOPIC, "malformed", error)
             return
         self.counters["scans"] += 1
         self.scan = RangeScan(scan.ranges, scan.measured, scan.angle_min, scan.angle_increment)

@@ -34,8 +34,6 @@ CONNECT_TIMEOUT_S = 60.0
 """Wall time for both processes to start and the policy to hear the sim's odometry."""
 LATENCY_WINDOW = 100_000
 """The policy's decision-latency window: every decision of a run of a few hundred episodes."""
-SETTLE_DIAGNOSTICS = 2
-"""/diagnostics of each node to wait for after the last episode (the second one is surely newer)."""
 
 
 @dataclass(frozen=True)
@@ -104,7 +102,7 @@ def run_deploy(config: DeployConfig, out: Path) -> DeployResult:
                 raise FuzzyQError(f"the deploy run stalled after {len(runner.outcomes)} episodes (counters: "
                                   f"{counters}); see the node logs in {out}")
             seconds = time.monotonic() - began
-            settled = {name: received[name] + SETTLE_DIAGNOSTICS for name in NODES}
+            settled = {name: received[name] + cv.SETTLE_DIAGNOSTICS for name in NODES}
             _spin_until(executor, graph, lambda: all(received[n] >= settled[n] for n in NODES), timeout=10.0,
                         what="the nodes' last counters", out=out)
             result = DeployResult(list(runner.outcomes), runner.result(), dict(counters), seconds, ignored)

@@ -57,6 +57,7 @@ from fuzzy_q_ros.core.checkpoint import LearnerProgress as Progress
 from fuzzy_q_ros.core.checkpoint import read_progress
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.orchestration.launcher import (
+    LOCKSTEP_PAIR,
     Graph,
     NodeExitedError,
     NodeSpec,
@@ -77,11 +78,8 @@ STALL_TIMEOUT_S = 60.0
 START_ORDER = ("monitor_node", "sim_node", "learner_node")
 """Each node starts once the one before reports on /diagnostics, so the monitor and this process are subscribed
 before the learner's first command (the learner starts the run)."""
-SETTLE_DIAGNOSTICS = 2
-"""Sim /diagnostics messages to wait for after the learner reports its budget (the second one is surely newer)."""
 MONITOR_RESTARTS = 5
 """Deaths of the monitor after which it is left down (a message that kills it on arrival would kill every restart)."""
-LOCKSTEP_PAIR = ("sim_node", "learner_node")
 CONFIGURATION_ERROR = 2
 """The exit status of a node that refused its parameters: it would refuse them again, so it is never restarted."""
 BAG_RECORDER = "bag_recorder"
@@ -180,7 +178,7 @@ class RunRecord:
 
     def done(self) -> bool:
         """The learner reached its budget and the sim has reported (twice) since: every counter is final."""
-        return self.budget_at is not None and self.received.get("sim_node", 0) >= self.budget_at + SETTLE_DIAGNOSTICS
+        return self.budget_at is not None and self.received.get("sim_node", 0) >= self.budget_at + cv.SETTLE_DIAGNOSTICS
 
 
 def is_gauge(key: str) -> bool:

@@ -13,7 +13,13 @@ Every LaserScan, a robot's too, is decoded by ``decode_laser_scan``; ``decode_sc
 simulator's ring scan on top.
 """
 
-from msg_tools.conversions.diagnostics import MAX_COUNT, parse_count, parse_value
+from msg_tools.conversions.diagnostics import (
+    DIAGNOSTICS_PERIOD_S,
+    MAX_COUNT,
+    SETTLE_DIAGNOSTICS,
+    parse_count,
+    parse_value,
+)
 from msg_tools.conversions.reports import (
     EPISODE_OUTCOMES,
     EpisodeResult,
@@ -111,6 +117,7 @@ __all__ = [
     "CMD_VEL_TOPIC",
     "COMMAND_QOS",
     "COMMAND_READER_QOS",
+    "DIAGNOSTICS_PERIOD_S",
     "DIAGNOSTICS_QOS",
     "DIAGNOSTICS_TOPIC",
     "EPISODE_OUTCOMES",
@@ -130,6 +137,7 @@ __all__ = [
     "ROBOT_FRAME",
     "SCAN_SAMPLED_TOPIC",
     "SCAN_TOPIC",
+    "SETTLE_DIAGNOSTICS",
     "SINGULAR_VALUES_TOPIC",
     "STATE_QOS",
     "STATE_READER_QOS",

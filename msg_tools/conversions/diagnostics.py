@@ -13,6 +13,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from fuzzy_q_ros.errors import FuzzyQError
 
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Wall-time period of every node's ``/diagnostics`` counters (s)."""
+SETTLE_DIAGNOSTICS = 2
+"""``/diagnostics`` messages of a node to wait for after its last change: the second one is surely newer than the
+change."""
+
 
 def key_values(pairs: Mapping[str, object]) -> list[KeyValue]:
     """``pairs`` as KeyValues, each value as its ``repr``."""

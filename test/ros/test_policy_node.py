@@ -59,7 +59,7 @@ class Robot:
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         reliable = st.GOAL_QOS
-        self.scan_pub = self.node.create_publisher(LaserScan, st.SCAN_TOPIC, reliable)
+        self.scan_pub = self.node.create_publisher(LaserScan, cv.SCAN_TOPIC, reliable)
         self.odom_pub = self.node.create_publisher(Odometry, st.ODOM_TOPIC, reliable)
         self.goal_pub = self.node.create_publisher(PoseStamped, st.GOAL_POSE_TOPIC, reliable)
         self.clock_pub = self.node.create_publisher(Clock, cv.CLOCK_TOPIC, cv.CLOCK_QOS)
@@ -378,7 +378,7 @@ def test_any_scan_odometry_or_goal_is_used_or_rejected_with_a_reason(ros_context
     from hypothesis import HealthCheck, given, settings
     from hypothesis import strategies as hs
 
-    node = policy_node(ros_context, policy="straight", max_linear_speed=0.5, input_timeout=1e9)
+    node = policy_node(ros_context, policy="straight", max_linear_speed=0.5, input_timeout=1e6)
     node.on_odom(st.encode_odometry(0.0, 0.0, 0.0))
     node.on_goal(st.encode_pose_stamped(3.0, 4.0))
     sent: list[tuple[float, float, float]] = []

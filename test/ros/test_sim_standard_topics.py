@@ -52,7 +52,7 @@ class Driver:
         deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         sensor = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
         for name, kind, topic, qos in (("clock", Clock, cv.CLOCK_TOPIC, deep), ("odom", Odometry, st.ODOM_TOPIC, deep),
-                                       ("scan", LaserScan, st.SCAN_TOPIC, sensor),
+                                       ("scan", LaserScan, cv.SCAN_TOPIC, sensor),
                                        ("step", DiagnosticArray, cv.STEP_TOPIC, deep),
                                        ("arena", MarkerArray, cv.ARENA_TOPIC, cv.ARENA_QOS)):
             self.node.create_subscription(kind, topic, lambda msg, name=name: self.got[name].append(msg), qos)
@@ -109,7 +109,7 @@ def test_a_requested_episode_on_the_standard_topics(ros_context: object, stamped
     try:
         driver.until(lambda: driver.reset.get_subscription_count() and driver.goal.get_subscription_count()
                      and driver.cmd.get_subscription_count(), "the sim's subscriptions")
-        assert [info.qos_profile.reliability for info in node.get_publishers_info_by_topic(st.SCAN_TOPIC)] == \
+        assert [info.qos_profile.reliability for info in node.get_publishers_info_by_topic(cv.SCAN_TOPIC)] == \
                [ReliabilityPolicy.BEST_EFFORT], "/scan has the sensor-data QoS"
         driver.reset.publish(UInt64(data=SEED))
         driver.until(lambda: any(s.outcome == "reset" and s.stamp_ns > 0 for s in driver.statuses()), "the reset")
