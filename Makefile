@@ -36,8 +36,10 @@ test: $(STAMP)
 	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest --durations=15 -m "not bench" test/unit test/ros test/e2e
 
+# The unit tier without its tests marked `slow` (eval, compress and the API example in child processes, the quick
+# learning bench, the dense design): under a minute on a 2-core machine. `make test` still runs every unit test.
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q test/unit
+	$(BIN)/python -m pytest -q -m "not slow" test/unit
 
 # The tests marked `bench`, which need the bench extra (SB3 and CPU torch, a large install that `make test` does not
 # make): .ci/run runs them after `make test`, so that CI runs every test there is.

@@ -19,6 +19,7 @@ from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 from fuzzy_q_ros.reduction.hosvd import hosvd
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
 
+pytestmark = pytest.mark.slow
 FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
 
 

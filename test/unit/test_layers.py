@@ -35,6 +35,7 @@ def test_the_guard_refuses_rclpy() -> None:
     assert done.returncode != 0 and "imported where ROS must not be needed" in done.stderr
 
 
+@pytest.mark.slow
 def test_api_example_runs_without_ros() -> None:
     """docs/api.md's example: train in process, reduce by HOSVD, evaluate (its own assertion included)."""
     example = re.search(r"```python\n(.*?)```", (ROOT / "docs" / "api.md").read_text(), re.S).group(1)
@@ -55,6 +56,7 @@ def checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_eval_runs_without_ros(checkpoint: Path) -> None:
     done = _without_ros(CLI, "eval", "--checkpoint", str(checkpoint), "--episodes", "3", "--rule-base", "reduced",
                         "--json")
@@ -62,6 +64,7 @@ def test_eval_runs_without_ros(checkpoint: Path) -> None:
     assert '"episodes": 3' in done.stdout and '"rule_base": "reduced"' in done.stdout
 
 
+@pytest.mark.slow
 def test_compress_runs_without_ros(checkpoint: Path, tmp_path: Path) -> None:
     out = tmp_path / "reduced.npz"
     done = _without_ros(CLI, "compress", "--checkpoint", str(checkpoint), "--ranks", "3,3,3,2,2,2,3,3,3,3,6",

@@ -11,6 +11,8 @@ from collections.abc import Callable
 from importlib.metadata import entry_points, version
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
 
@@ -54,6 +56,7 @@ COMMANDS = {"bag", "bench", "compress", "eval", "sweep", "topic", "train"}
 """The sub-commands the README documents."""
 
 
+@pytest.mark.slow
 def test_cli_help_lists_every_command_and_each_has_its_own_help(fuzzy_q: FuzzyQ) -> None:
     out = fuzzy_q("--help")
     assert out.returncode == 0, out.stderr

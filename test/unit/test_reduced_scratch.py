@@ -51,6 +51,7 @@ def test_from_scratch_at_full_ranks_learns_exactly_what_the_full_rule_base_learn
     assert np.abs(full.value_function.q).max() > 0.1, "it learned something"
 
 
+@pytest.mark.slow
 def test_a_dense_design_learns_without_the_full_tensor() -> None:
     dense = StateDesign(sectors=12, clearance_centres=(0.0, 0.2, 0.4, 0.8, 1.5), distance_centres=(0.0, 0.3, 0.6,
                         1.0, 2.0, 3.0), memory_centres=tuple(np.linspace(-math.pi, math.pi, 8)), actions=16)
