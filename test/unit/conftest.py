@@ -1,14 +1,17 @@
 """The unit tier imports no rclpy: a session that collected only unit tests and finds rclpy imported names the
 offence (one of the modules collected needs the ros tier). ``trained_learner`` gives the checkpoint tests a learner
-with every field of a checkpoint set."""
+with every field of a checkpoint set; ``bearings`` and ``sector_oracle`` give the state and driving tests one set of
+goal bearings and one loop oracle of the sector clearances."""
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Callable
 
 import numpy as np
 import pytest
+from hypothesis import strategies as st
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.rule_base import RuleBase
@@ -41,3 +44,37 @@ def trained_learner(seed: int = 0) -> FuzzyQLearner:
 def trained_learner_fixture() -> Callable[[int], FuzzyQLearner]:
     """:func:`trained_learner`, called with a seed."""
     return trained_learner
+
+
+BEARINGS = st.floats(-math.pi, math.pi - 1e-9).filter(lambda b: abs(abs(math.remainder(b, math.pi / 8)) - 1e-9) > 1e-12)
+"""Goal bearings, except those within 1e-12 of k·π/8 ± 1e-9, where a ray of a 16-beam ring sits exactly on a sector's
+tolerance boundary (edge + 1e-9) and whether it counts is decided by rounding (the oracle's, and differently after a
+rotation): no implementation can match both there. Rays exactly on the edges (bearing k·π/8) stay in."""
+
+
+@pytest.fixture(scope="session")
+def bearings() -> st.SearchStrategy[float]:
+    """:data:`BEARINGS`, drawn with ``data.draw`` inside a hypothesis test (so that no test module imports it from
+    another)."""
+    return BEARINGS
+
+
+def sector_oracle(ranges: np.ndarray, angles: np.ndarray, bearing: float, sectors: int, radius: float) -> list[float]:
+    """Per sector, the smallest range among the rays within pi/S of its centre, less ``radius`` (loops and math only:
+    the reference the vectorised sector functions are checked against)."""
+    out = []
+    for j in range(sectors):
+        centre = bearing + 2 * math.pi * j / sectors
+        inside = []
+        for r, a in zip(ranges, angles, strict=True):
+            difference = math.remainder(a - centre, 2 * math.pi)
+            if abs(difference) <= math.pi / sectors + 1e-9:
+                inside.append(r)
+        out.append(max(min(inside) - radius, 0.0))
+    return out
+
+
+@pytest.fixture(scope="session", name="sector_oracle")
+def sector_oracle_fixture() -> Callable[[np.ndarray, np.ndarray, float, int, float], list[float]]:
+    """:func:`sector_oracle`."""
+    return sector_oracle

@@ -8,13 +8,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_state import bearing_strategy, oracle
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
@@ -58,11 +58,14 @@ def random_learner(seed: int = 2) -> FuzzyQLearner:
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.floats(0.0, 4.0), min_size=16, max_size=16).map(np.array), bearing_strategy,
-       st.sampled_from([1, 2, 4, 8, 16, 32]))
-def test_sector_state_of_a_full_ring_is_the_learners(ranges: np.ndarray, bearing: float, sectors: int) -> None:
+@given(ranges=st.lists(st.floats(0.0, 4.0), min_size=16, max_size=16).map(np.array), data=st.data(),
+       sectors=st.sampled_from([1, 2, 4, 8, 16, 32]))
+def test_sector_state_of_a_full_ring_is_the_learners(
+        bearings: st.SearchStrategy[float], sector_oracle: Callable[..., list[float]], ranges: np.ndarray,
+        data: st.DataObject, sectors: int) -> None:
     """16 beams: the (S, M) table gives the learner's sector clearances; with S > K a sector without a beam takes
     unseen_clearance (the learner borrows the nearest ray there) and the others still agree."""
+    bearing = data.draw(bearings, label="bearing")
     beams = measured_beams(ring(ranges))
     ours = sector_state(beams, bearing, sectors, RADIUS, -1.0)
     learners = sector_clearances(ranges, beams.angles, bearing, sectors, RADIUS)
@@ -70,7 +73,7 @@ def test_sector_state_of_a_full_ring_is_the_learners(ranges: np.ndarray, bearing
     assert seen.all() or sectors > 16, "a ring of 16 beams covers every sector of at most 16"
     assert ours[seen].tolist() == learners[seen].tolist()
     if sectors <= 16:
-        assert ours.tolist() == pytest.approx(oracle(ranges, beams.angles, bearing, sectors, RADIUS), abs=0.0)
+        assert ours.tolist() == pytest.approx(sector_oracle(ranges, beams.angles, bearing, sectors, RADIUS), abs=0.0)
     else:
         assert (~seen).sum() >= sectors - 2 * 16, "at most two sectors per beam"
 
@@ -86,11 +89,13 @@ def room(angles: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("beams", [90, 360, 720])
 @settings(max_examples=30, deadline=None)
-@given(bearing=bearing_strategy, start=st.floats(-math.pi, math.pi))
-def test_sectors_by_angle_not_index(beams: int, bearing: float, start: float) -> None:
+@given(data=st.data(), start=st.floats(-math.pi, math.pi))
+def test_sectors_by_angle_not_index(bearings: st.SearchStrategy[float], beams: int, data: st.DataObject,
+                                    start: float) -> None:
     """The same room scanned with any beam count from any start angle, counter-clockwise or clockwise (negative
     increment), or with the scan frame turned by ``scan_yaw``, gives the same sector values where the beams are
     the same; a denser scan that holds every beam of a sparser one sees at least as close."""
+    bearing = data.draw(bearings, label="bearing")
     increment = 2 * math.pi / beams
     raw = room(start + increment * np.arange(beams))
     ccw = sent(raw, start, increment, 0.05, 8.0)

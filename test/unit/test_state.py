@@ -4,6 +4,7 @@ commands and validation."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -17,38 +18,24 @@ from fuzzy_q_ros.navigation.state import StateBuilder, StateDesign, sector_clear
 K = 16
 ANGLES = -math.pi + 2 * math.pi * np.arange(K) / K
 ranges_strategy = st.lists(st.floats(0.0, 4.0), min_size=K, max_size=K).map(np.array)
-bearing_strategy = st.floats(-math.pi, math.pi - 1e-9).filter(
-    lambda b: abs(abs(math.remainder(b, math.pi / 8)) - 1e-9) > 1e-12)
-"""Goal bearings, except those within 1e-12 of k·π/8 ± 1e-9, where a ray sits exactly on a sector's tolerance
-boundary (edge + 1e-9) and whether it counts is decided by rounding (the oracle's, and differently after a
-rotation): no implementation can match both there. Rays exactly on the edges (bearing k·π/8) stay in."""
-
-
-def oracle(ranges: np.ndarray, angles: np.ndarray, bearing: float, sectors: int, radius: float) -> list[float]:
-    """Per sector, the smallest range among the rays within pi/S of its centre (loops and math only)."""
-    out = []
-    for j in range(sectors):
-        centre = bearing + 2 * math.pi * j / sectors
-        inside = []
-        for r, a in zip(ranges, angles, strict=True):
-            difference = math.remainder(a - centre, 2 * math.pi)
-            if abs(difference) <= math.pi / sectors + 1e-9:
-                inside.append(r)
-        out.append(max(min(inside) - radius, 0.0))
-    return out
+Oracle = Callable[[np.ndarray, np.ndarray, float, int, float], list[float]]
 
 
 @settings(max_examples=100, deadline=None)
-@given(ranges_strategy, bearing_strategy, st.sampled_from([4, 8]))
-def test_sector_clearances_match_the_oracle(ranges: np.ndarray, bearing: float, sectors: int) -> None:
+@given(ranges=ranges_strategy, data=st.data(), sectors=st.sampled_from([4, 8]))
+def test_sector_clearances_match_the_oracle(bearings: st.SearchStrategy[float], sector_oracle: Oracle,
+                                            ranges: np.ndarray, data: st.DataObject, sectors: int) -> None:
+    bearing = data.draw(bearings, label="bearing")
     got = sector_clearances(ranges, ANGLES, bearing, sectors, 0.2)
-    np.testing.assert_allclose(got, oracle(ranges, ANGLES, bearing, sectors, 0.2), atol=1e-12)
+    np.testing.assert_allclose(got, sector_oracle(ranges, ANGLES, bearing, sectors, 0.2), atol=1e-12)
 
 
 @settings(max_examples=100, deadline=None)
-@given(ranges_strategy, bearing_strategy, st.integers(0, K - 1))
-def test_state_is_goal_relative(ranges: np.ndarray, bearing: float, shift: int) -> None:
+@given(ranges=ranges_strategy, data=st.data(), shift=st.integers(0, K - 1))
+def test_state_is_goal_relative(bearings: st.SearchStrategy[float], ranges: np.ndarray, data: st.DataObject,
+                                shift: int) -> None:
     """Turning the whole scene by whole rays (rays and goal together) leaves the state unchanged."""
+    bearing = data.draw(bearings, label="bearing")
     design = StateDesign()
     delta = 2 * math.pi * shift / K
     a = StateBuilder(design).state(ranges, ANGLES, bearing, 2.0)
@@ -66,8 +53,10 @@ def test_a_near_obstacle_shows_in_the_sector_that_faces_it() -> None:
     assert state[8] == 1.5
 
 
-@given(bearing_strategy, bearing_strategy, st.integers(0, 15))
-def test_memory_is_previous_heading_relative_to_the_goal(first: float, second: float, action: int) -> None:
+@given(data=st.data(), action=st.integers(0, 15))
+def test_memory_is_previous_heading_relative_to_the_goal(bearings: st.SearchStrategy[float], data: st.DataObject,
+                                                         action: int) -> None:
+    first, second = data.draw(bearings, label="first"), data.draw(bearings, label="second")
     design = StateDesign()
     builder = StateBuilder(design)
     ranges = np.full(K, 4.0)
