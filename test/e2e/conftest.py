@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import signal
 import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -19,12 +19,13 @@ STOP_TIMEOUT_S = 240
 
 
 @contextlib.contextmanager
-def training_in_background(out: Path, *options: str) -> Iterator[subprocess.Popen]:
-    """`fuzzy_q train --out OUT --eval-episodes 0 --checkpoint-seconds 0.5 OPTIONS…` in a subprocess, yielded once
-    its first checkpoint exists; interrupted with SIGINT (as Ctrl-C) when the block ends."""
-    train = subprocess.Popen([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(out), "--eval-episodes",
-                              "0", "--checkpoint-seconds", "0.5", *options],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+def training_in_background(start: Callable[..., subprocess.Popen[str]], out: Path,
+                           *options: str) -> Iterator[subprocess.Popen[str]]:
+    """`fuzzy_q train --out OUT --eval-episodes 0 --checkpoint-seconds 0.5 OPTIONS…` started by ``start`` (the
+    ``fuzzy_q_background`` fixture), stdout discarded, yielded once its first checkpoint exists; interrupted with
+    SIGINT (as Ctrl-C) when the block ends."""
+    train = start("train", "--out", out, "--eval-episodes", "0", "--checkpoint-seconds", "0.5", *options,
+                  stdout=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + START_TIMEOUT_S
         while not (out / "checkpoint.npz").is_file():
@@ -38,6 +39,8 @@ def training_in_background(out: Path, *options: str) -> Iterator[subprocess.Pope
 
 
 @pytest.fixture
-def background_training() -> Callable[..., contextlib.AbstractContextManager[subprocess.Popen]]:
-    """:func:`training_in_background`."""
-    return training_in_background
+def background_training(fuzzy_q_background: Callable[..., subprocess.Popen[str]]
+                        ) -> Callable[..., contextlib.AbstractContextManager[subprocess.Popen[str]]]:
+    """:func:`training_in_background` with the ``fuzzy_q_background`` fixture: ``background_training(OUT,
+    OPTIONS…)``."""
+    return functools.partial(training_in_background, fuzzy_q_background)

@@ -10,14 +10,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
 pytest.importorskip("nav_msgs", reason="nav_msgs is not installed: install the `ros` extra")
 
-from fuzzy_q_ros.core.checkpoint import load_learner, save_learner
-from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
+from fuzzy_q_ros.core.checkpoint import load_learner
 from fuzzy_q_ros.navigation.agent import NavigationAgent
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import run_episode
@@ -33,14 +31,6 @@ REAL_TIME_FACTOR = 1.0
 2-core machine."""
 
 
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A full rule base of the default design with random consequents: short episodes, headings that vary."""
-    learner = FuzzyQLearner(StateDesign().rule_base(), FQLConfig(seed=3))
-    learner.value_function.q[...] = np.random.default_rng(3).normal(size=learner.value_function.q.shape)
-    return save_learner(tmp_path_factory.mktemp("deploy") / "random.npz", learner)
-
-
 def lockstep(checkpoint: Path) -> list[tuple[str, int]]:
     """(outcome, length) of each episode of the in-process greedy evaluation on the same seeds."""
     agent = NavigationAgent(load_learner(checkpoint), StateDesign(), learn=False)
@@ -50,13 +40,16 @@ def lockstep(checkpoint: Path) -> list[tuple[str, int]]:
 
 @pytest.mark.timeout(240)
 @pytest.mark.parametrize("stamped", [False, True], ids=["Twist", "TwistStamped"])
-def test_the_deployed_policy_drives_the_lockstep_episodes(checkpoint: Path, tmp_path: Path, stamped: bool) -> None:
-    result = run_deploy(DeployConfig(checkpoint, FIRST_SEED, EPISODES, stamped=stamped,
+def test_the_deployed_policy_drives_the_lockstep_episodes(random_checkpoint: Path, tmp_path: Path,
+                                                          stamped: bool) -> None:
+    """The policy drives ``random_checkpoint`` (short episodes, headings that vary) as the lockstep evaluation
+    does."""
+    result = run_deploy(DeployConfig(random_checkpoint, FIRST_SEED, EPISODES, stamped=stamped,
                                      real_time_factor=REAL_TIME_FACTOR, sim={"step_limit": STEP_LIMIT}), tmp_path)
     sim, policy = result.counters["sim_node"], result.counters["policy_node"]
     deployed = [(o.outcome, o.steps) for o in result.outcomes]
     assert [o.seed for o in result.outcomes] == list(range(FIRST_SEED, FIRST_SEED + EPISODES))
-    differ = [seed for seed, (ours, theirs) in enumerate(zip(deployed, lockstep(checkpoint), strict=True),
+    differ = [seed for seed, (ours, theirs) in enumerate(zip(deployed, lockstep(random_checkpoint), strict=True),
                                                          FIRST_SEED) if ours != theirs]
     assert len(differ) <= sim["late_commands"], f"seeds {differ} differ with {sim['late_commands']} late commands"
     assert result.runner["phase"] == "done" and result.runner["counters"]["requested"] == EPISODES

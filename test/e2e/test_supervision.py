@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import psutil
@@ -27,11 +28,17 @@ STEPS = 4000
 """A few seconds of training at the lockstep rate of a 2-core machine: long enough to kill a node in the middle."""
 
 
-def start_train(out: Path, *args: str) -> subprocess.Popen:
-    """`fuzzy_q train` with a short budget and a checkpoint every 0.5 s, running in the background."""
-    argv = [sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(out), "--steps", str(STEPS), "--seed", "5",
-            "--eval-episodes", "0", "--checkpoint-seconds", "0.5", "--json", *args]
-    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+StartTrain = Callable[..., subprocess.Popen[str]]
+
+
+@pytest.fixture
+def start_train(fuzzy_q_background: Callable[..., subprocess.Popen[str]]) -> StartTrain:
+    """``start_train(OUT, ARGS…)``: `fuzzy_q train` with a short budget and a checkpoint every 0.5 s, running in the
+    background (stdout and stderr piped), so that each test names only what it does to the run."""
+    def start(out: Path, *args: str) -> subprocess.Popen[str]:
+        return fuzzy_q_background("train", "--out", out, "--steps", str(STEPS), "--seed", "5", "--eval-episodes", "0",
+                                  "--checkpoint-seconds", "0.5", "--json", *args)
+    return start
 
 
 def node_process(train: subprocess.Popen, name: str, timeout: float = 60.0) -> psutil.Process:
@@ -70,7 +77,7 @@ def verify_recording(path: Path) -> None:
 @pytest.mark.slow
 @pytest.mark.timeout(RUN_TIMEOUT_S + 60)
 def test_a_killed_monitor_is_restarted_into_a_new_recording_and_foreign_diagnostics_are_ignored(
-        tmp_path: Path) -> None:
+        tmp_path: Path, start_train: StartTrain) -> None:
     train = start_train(tmp_path, "--live-viewer")
     monitor = node_process(train, "monitor_node")
     domain = int(monitor.environ()["ROS_DOMAIN_ID"])
@@ -139,7 +146,8 @@ class ForeignDiagnostics:
 @pytest.mark.slow
 @pytest.mark.timeout(RUN_TIMEOUT_S + 60)
 @pytest.mark.parametrize("victim", ["learner_node", "sim_node"])
-def test_a_killed_sim_or_learner_is_restarted_from_the_checkpoint(victim: str, tmp_path: Path) -> None:
+def test_a_killed_sim_or_learner_is_restarted_from_the_checkpoint(victim: str, tmp_path: Path,
+                                                                  start_train: StartTrain) -> None:
     train = start_train(tmp_path, "--restarts", "2")
     process = node_process(train, victim)
     wait_for_checkpoint(tmp_path, train)
@@ -164,7 +172,8 @@ def test_a_killed_sim_or_learner_is_restarted_from_the_checkpoint(victim: str, t
 
 @pytest.mark.slow
 @pytest.mark.timeout(RUN_TIMEOUT_S + 60)
-def test_a_killed_learner_without_restarts_fails_with_exit_2_and_a_summary(tmp_path: Path) -> None:
+def test_a_killed_learner_without_restarts_fails_with_exit_2_and_a_summary(tmp_path: Path,
+                                                                           start_train: StartTrain) -> None:
     train = start_train(tmp_path)
     learner = node_process(train, "learner_node")
     wait_for_checkpoint(tmp_path, train)
@@ -184,7 +193,7 @@ def test_a_killed_learner_without_restarts_fails_with_exit_2_and_a_summary(tmp_p
     (signal.SIGTERM, "terminated", 143),
 ])
 def test_a_signal_stops_the_run_with_a_summary_and_the_conventional_exit_code(
-        signum: int, status: str, exit_code: int, tmp_path: Path) -> None:
+        signum: int, status: str, exit_code: int, tmp_path: Path, start_train: StartTrain) -> None:
     train = start_train(tmp_path)
     wait_for_checkpoint(tmp_path, train)
     time.sleep(1.5)

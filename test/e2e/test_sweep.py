@@ -12,7 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -25,13 +25,19 @@ base: {steps: 200, eval_episodes: 2}
 grid: {learner: [full, reduced], obstacles: [4, 6]}
 seeds: [0, 1]
 """
+FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
+Sweep = Callable[..., dict]
 
 
-def sweep(spec: Path, out: Path, *extra: str, timeout: float = 240) -> tuple[dict, subprocess.CompletedProcess]:
-    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "sweep", str(spec), "--out", str(out), "--json",
-                           *extra], capture_output=True, text=True, timeout=timeout)
-    assert done.returncode == 0, done.stderr[-3000:]
-    return json.loads(done.stdout), done
+@pytest.fixture
+def sweep(fuzzy_q: FuzzyQ) -> Sweep:
+    """``sweep(SPEC, OUT, EXTRA…)``: `fuzzy_q sweep SPEC --out OUT --json EXTRA` run to a successful end, giving the
+    report it printed."""
+    def run_sweep(spec: Path, out: Path, *extra: str) -> dict:
+        done = fuzzy_q("sweep", spec, "--out", out, "--json", *extra, timeout=240)
+        assert done.returncode == 0, done.stderr[-3000:]
+        return json.loads(done.stdout)
+    return run_sweep
 
 
 def results(out: Path) -> list[dict]:
@@ -39,10 +45,10 @@ def results(out: Path) -> list[dict]:
 
 
 @pytest.mark.timeout(300)
-def test_local_sweep_runs_every_trial_once_and_resumes(tmp_path: Path) -> None:
+def test_local_sweep_runs_every_trial_once_and_resumes(tmp_path: Path, sweep: Sweep) -> None:
     spec = tmp_path / "spec.yaml"
     spec.write_text(SPEC)
-    report, _ = sweep(spec, tmp_path / "out", "--workers", "2")
+    report = sweep(spec, tmp_path / "out", "--workers", "2")
     assert report["trials"] == report["done"] == 8 and report["failed"] == 0 and report["address"] == "local"
     rows = results(tmp_path / "out")
     assert len(rows) == 8 == len({row["trial_id"] for row in rows}) and {row["status"] for row in rows} == {"done"}
@@ -53,7 +59,7 @@ def test_local_sweep_runs_every_trial_once_and_resumes(tmp_path: Path) -> None:
     table = (tmp_path / "out" / "trials.csv").read_text().splitlines()
     assert len(table) == 9 and table[0].startswith("trial_id,status,success_rate")
     assert all(Path(path).stat().st_size > 0 for path in report["plots"]) and len(report["plots"]) == 2
-    again, _ = sweep(spec, tmp_path / "out")
+    again = sweep(spec, tmp_path / "out")
     assert again["skipped"] == 8 and again["done"] == 0, "finished trials are not rerun"
     assert results(tmp_path / "out") == rows
 
@@ -86,14 +92,13 @@ def ray_cluster() -> Iterator[str]:
 
 
 @pytest.mark.timeout(300)
-def test_sweep_joins_a_ray_cluster(tmp_path: Path, ray_cluster: str) -> None:
+def test_sweep_joins_a_ray_cluster(tmp_path: Path, ray_cluster: str, fuzzy_q: FuzzyQ) -> None:
     spec = tmp_path / "spec.yaml"
     spec.write_text(SPEC)
     deadline = time.monotonic() + 60
     while True:
-        done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "sweep", str(spec), "--out",
-                               str(tmp_path / "out"), "--json", "--address", ray_cluster, "--no-plots"],
-                              capture_output=True, text=True, timeout=240)
+        done = fuzzy_q("sweep", spec, "--out", tmp_path / "out", "--json", "--address", ray_cluster, "--no-plots",
+                       timeout=240)
         if done.returncode == 0 or time.monotonic() > deadline:
             break
         time.sleep(2)
@@ -131,12 +136,11 @@ def _trial_workers(ancestor: int) -> list[int]:
 
 
 @pytest.mark.timeout(300)
-def test_a_killed_workers_trial_is_retried_to_the_end(tmp_path: Path) -> None:
+def test_a_killed_workers_trial_is_retried_to_the_end(
+        tmp_path: Path, fuzzy_q_background: Callable[..., subprocess.Popen[str]]) -> None:
     spec = tmp_path / "spec.yaml"
     spec.write_text("base: {steps: 30000, eval_episodes: 5}\nseeds: [3]\n")
-    sweeping = subprocess.Popen([sys.executable, "-m", "fuzzy_q_ros.cli", "sweep", str(spec), "--out",
-                                 str(tmp_path / "out"), "--json", "--workers", "1", "--no-plots"],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sweeping = fuzzy_q_background("sweep", spec, "--out", tmp_path / "out", "--json", "--workers", "1", "--no-plots")
     try:
         deadline = time.monotonic() + 120
         while not (workers := _trial_workers(sweeping.pid)):

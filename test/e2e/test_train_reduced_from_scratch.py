@@ -9,6 +9,7 @@ import json
 import re
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -26,12 +27,12 @@ RUN_TIMEOUT_S = 180
 
 @pytest.mark.slow
 @pytest.mark.timeout(RUN_TIMEOUT_S + 60)
-def test_the_dense_design_trains_rank_adaptively_from_scratch_through_the_graph(tmp_path: Path) -> None:
+def test_the_dense_design_trains_rank_adaptively_from_scratch_through_the_graph(
+        tmp_path: Path, fuzzy_q: Callable[..., subprocess.CompletedProcess[str]]) -> None:
     out = tmp_path / "dense"
-    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(out), "--design", "dense",
-                           "--rule-base", "reduced_adaptive", "--growth-threshold", "0.002", "--episodes",
-                           str(EPISODES), "--seed", "3", "--eval-episodes", "1", "--json"],
-                          capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    done = fuzzy_q("train", "--out", out, "--design", "dense", "--rule-base", "reduced_adaptive", "--growth-threshold",
+                   "0.002", "--episodes", str(EPISODES), "--seed", "3", "--eval-episodes", "1", "--json",
+                   timeout=RUN_TIMEOUT_S)
     assert done.returncode == 0, done.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
     sim, learner = summary["counters"]["sim_node"], summary["counters"]["learner_node"]
