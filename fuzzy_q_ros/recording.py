@@ -108,13 +108,14 @@ EPISODE_SERIES = {
 @dataclass
 class _Scene:
     """One episode's scene waiting to be sent (world frame, m): the outlines of the cylinders ((33, 2) closed
-    polylines) and boxes ((5, 2)), the goal position (2,) and radius (m)."""
+    polylines) and boxes ((5, 2)), the goal position (2,) and radius (m), the layout it was drawn as."""
 
     stamp_ns: int
     cylinders: list[np.ndarray]
     boxes: list[np.ndarray]
     goal: list[float]
     goal_radius: float
+    layout: str = ""
 
 
 @dataclass
@@ -348,10 +349,12 @@ class Recording:
         walls: np.ndarray,
         goal: np.ndarray,
         goal_radius: float,
+        layout: str = "",
     ) -> None:
         """One episode's scene (world frame, m): cylinders (n, 3) ``x, y, r``; boxes and walls (m, 5) ``x, y,
-        half_x, half_y, yaw``; goal (2,). Starts a new robot trail. The walls are logged static when they change;
-        the rest is buffered like the robot frames (:meth:`send_buffered`)."""
+        half_x, half_y, yaw``; goal (2,); the ``layout`` it was drawn as (the goal's label in the arena view, and
+        ``arena/layout``, one text entry per episode). Starts a new robot trail. The walls are logged static when
+        they change; the rest is buffered like the robot frames (:meth:`send_buffered`)."""
         self.trail = [point for point in self.trail if point.stamp_ns >= stamp_ns]
         if self._walls is None or not np.array_equal(self._walls, walls):
             self._walls = np.array(walls, dtype=np.float64)
@@ -359,7 +362,7 @@ class Recording:
                                                            radii=0.03), static=True)
         circles = cylinders[:, None, :2] + cylinders[:, None, 2:3] * _CIRCLE[None]
         self._scenes.append(_Scene(int(stamp_ns), list(circles), list(_box_outlines(boxes)),
-                                   [float(goal[0]), float(goal[1])], float(goal_radius)))
+                                   [float(goal[0]), float(goal[1])], float(goal_radius), layout))
         if len(self._scenes) >= FRAME_BATCH:
             self._send_scenes()
 
@@ -431,7 +434,10 @@ class Recording:
             "arena/obstacles/boxes": strip_columns([scene.boxes for scene in scenes], 0.02, _RGBA["obstacles"]),
             "arena/goal": rr.Points2D.columns(positions=[scene.goal for scene in scenes],
                                               radii=[scene.goal_radius for scene in scenes],
-                                              colors=np.tile(_RGBA["goal"], (len(scenes), 1))),
+                                              colors=np.tile(_RGBA["goal"], (len(scenes), 1)),
+                                              labels=[f"goal ({scene.layout})" if scene.layout else "goal"
+                                                      for scene in scenes]),
+            "arena/layout": rr.TextLog.columns(text=[scene.layout for scene in scenes]),
         })
 
     def _send_episodes(self) -> None:

@@ -11,8 +11,12 @@ import math
 ROBOTS = ("omni", "diff_drive")
 """The robots: the paper's omnidirectional robot (its velocity is any planar vector) or a differential-drive robot
 (unicycle: it moves only along its heading, at speed ``v``, turning at yaw rate ``ω``)."""
-LAYOUTS = ("random", "empty", "corridor", "cluttered")
-"""The world layouts (:mod:`sim_node.layouts`)."""
+LAYOUTS = ("random", "empty", "corridor", "cluttered", "mixed")
+"""The world layouts (:mod:`sim_node.layouts`); ``mixed`` draws one of :data:`MIXED_LAYOUTS` per episode."""
+MIXED_LAYOUTS = ("random", "cluttered", "corridor")
+"""The layouts ``mixed`` draws from, with equal chances, per episode from the episode seed."""
+MIXED_OBSTACLES = (4, 10)
+"""The obstacle counts (inclusive) a ``random`` episode of ``mixed`` draws from, uniformly."""
 OBSTACLE_COUNT = 6
 """Obstacles of the random layout."""
 NUM_RAYS = 16

@@ -48,7 +48,8 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
                                "every episode end (1 = every step), ≥ 1"),
         "arena_size": "inner side of the square walled arena (m)",
         "layout": ("random (obstacle_count obstacles redrawn every episode), cluttered (14 smaller obstacles, 0.3–0.45 "
-                   "m, redrawn every episode), corridor (two fixed walls forming a corridor) or empty; start and goal "
+                   "m, redrawn every episode), corridor (two fixed walls forming a corridor), empty, or mixed (each "
+                   "episode random with 4–10 obstacles, cluttered or corridor, drawn from its seed); start and goal "
                    "are drawn from the episode seed in every layout"),
         "obstacle_count": "obstacles of the random layout, ≥ 0",
         "obstacle_size_min": "smallest cylinder radius / box half side (m), > 0",

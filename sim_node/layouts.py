@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.task import LAYOUTS
+from fuzzy_q_ros.task import LAYOUTS, MIXED_LAYOUTS, MIXED_OBSTACLES
 
 if TYPE_CHECKING:
     from sim_node.world_config import WorldConfig
@@ -86,12 +86,15 @@ class Layout:
     obstacles : the obstacles.
     start : ``(x, y, yaw)`` of the robot at reset, or None to draw it from the episode seed.
     goal : ``(x, y)`` of the goal point, or None to draw it from the episode seed.
+    name : the layout this episode was drawn as (one of ``fuzzy_q_ros.task.LAYOUTS`` but ``mixed``; ``random`` with
+        its obstacle count as ``random:K``), or ``""`` for an explicit layout.
     """
 
     arena_size: float
     obstacles: tuple[Obstacle, ...] = ()
     start: tuple[float, float, float] | None = None
     goal: tuple[float, float] | None = None
+    name: str = ""
 
     def wall_distance(self, x: float, y: float) -> float:
         """Distance from ``(x, y)`` to the nearest wall's inner face (m; negative outside the arena)."""
@@ -105,23 +108,27 @@ class Layout:
 def episode_layout(config: WorldConfig, rng: np.random.Generator, fixed: Layout | None = None) -> Layout:
     """The layout of one episode: obstacles (named or random) with a start and a goal, all drawn from ``rng``.
 
-    ``fixed`` (an explicit layout) replaces ``config.layout``; its start and goal are kept when given.
+    ``fixed`` (an explicit layout) replaces ``config.layout``; its start and goal are kept when given. ``mixed``
+    first draws the episode's layout from :data:`~fuzzy_q_ros.task.MIXED_LAYOUTS` and, for ``random``, its obstacle
+    count from :data:`~fuzzy_q_ros.task.MIXED_OBSTACLES`, then draws that layout from the same ``rng``.
     Raises FuzzyQError when the configuration leaves no room to place everything.
     """
     if fixed is not None:
-        base = fixed
-    elif config.layout == "random":
+        start, goal = _start_goal(config, rng, fixed)
+        return Layout(fixed.arena_size, fixed.obstacles, start, goal, fixed.name)
+    name, count = config.layout, config.obstacle_count
+    if name == "mixed":
+        name = MIXED_LAYOUTS[int(rng.integers(len(MIXED_LAYOUTS)))]
+        count = int(rng.integers(MIXED_OBSTACLES[0], MIXED_OBSTACLES[1] + 1)) if name == "random" else count
+    if name in ("random", "cluttered"):
         start, goal = _start_goal(config, rng, Layout(config.arena_size))
-        obstacles = _random_obstacles(config, rng, config.obstacle_count, config.obstacle_size_max, (start, goal))
-        return Layout(config.arena_size, obstacles, start, goal)
-    elif config.layout == "cluttered":
-        start, goal = _start_goal(config, rng, Layout(config.arena_size))
-        obstacles = _random_obstacles(config, rng, CLUTTERED_COUNT, CLUTTERED_SIZE_MAX, (start, goal))
-        return Layout(config.arena_size, obstacles, start, goal)
-    else:
-        base = Layout(config.arena_size, named_obstacles(config.layout, config.arena_size))
+        count, size_max = (count, config.obstacle_size_max) if name == "random" else (CLUTTERED_COUNT,
+                                                                                     CLUTTERED_SIZE_MAX)
+        obstacles = _random_obstacles(config, rng, count, size_max, (start, goal))
+        return Layout(config.arena_size, obstacles, start, goal, f"random:{count}" if name == "random" else name)
+    base = Layout(config.arena_size, named_obstacles(name, config.arena_size))
     start, goal = _start_goal(config, rng, base)
-    return Layout(base.arena_size, base.obstacles, start, goal)
+    return Layout(base.arena_size, base.obstacles, start, goal, name)
 
 
 def named_obstacles(name: str, arena_size: float) -> tuple[Obstacle, ...]:

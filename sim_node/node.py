@@ -134,7 +134,7 @@ def arena_of(layout: Layout, walls: tuple, goal_radius: float) -> cv.Arena:
     """The episode's scene as a :class:`msg_tools.conversions.Arena` for ``/fuzzy_q/arena``."""
     cylinders = [(o.x, o.y, o.half_extents[0]) for o in layout.obstacles if o.kind == "cylinder"]
     boxes = [(o.x, o.y, *o.half_extents, o.yaw) for o in layout.obstacles if o.kind == "box"]
-    return cv.Arena(cylinders, boxes, walls, layout.goal, goal_radius, OBSTACLE_HEIGHT)
+    return cv.Arena(cylinders, boxes, walls, layout.goal, goal_radius, OBSTACLE_HEIGHT, layout.name)
 
 
 class SimNode(Node):

@@ -52,8 +52,9 @@ class WorldConfig:
     ----------
     arena_size : inner side length of the square walled arena (m).
     layout : ``random`` (``obstacle_count`` obstacles redrawn every episode), ``cluttered`` (14 smaller random
-        obstacles, 0.3-0.45 m, redrawn every episode), ``corridor`` (two fixed walls forming a corridor) or
-        ``empty``. Start and goal are drawn from the episode seed in every layout.
+        obstacles, 0.3-0.45 m, redrawn every episode), ``corridor`` (two fixed walls forming a corridor),
+        ``empty`` or ``mixed`` (each episode one of ``random`` with 4-10 obstacles, ``cluttered``, ``corridor``,
+        drawn from the episode seed). Start and goal are drawn from the episode seed in every layout.
     obstacle_count : number of obstacles in the ``random`` layout.
     obstacle_size_min, obstacle_size_max : range of a cylinder's radius and of a box's half side lengths (m).
     box_fraction : probability that a random obstacle is a box rather than a cylinder.

@@ -176,7 +176,7 @@ class MonitorNode(Node):
         stamp = self.at_stamp(msg.markers[0].header.stamp)
         self.goals.put(stamp, (float(arena.goal[0]), float(arena.goal[1])))
         self.recording.log_arena(stamp, cylinders=arena.cylinders, boxes=arena.boxes, walls=arena.walls,
-                                 goal=arena.goal, goal_radius=arena.goal_radius)
+                                 goal=arena.goal, goal_radius=arena.goal_radius, layout=arena.layout)
         self.logged["arenas"] += 1
 
     def on_pose(self, msg: PoseStamped) -> None:

@@ -18,6 +18,8 @@ COORDINATE_LIMIT = 1.0e6
 """Largest magnitude of a scene coordinate or size the viewers take (m): far beyond any arena, and small enough for
 the float32 of rerun's geometry."""
 MAX_MARKERS = 1024
+MAX_LAYOUT_NAME = 64
+"""Characters of an arena's layout name."""
 """Largest number of markers of an arena."""
 
 
@@ -65,6 +67,8 @@ class Arena:
     goal: np.ndarray
     goal_radius: float
     height: float
+    layout: str = ""
+    """The layout the episode was drawn as (``random:6``, ``cluttered``, ``corridor``, …; ``""``: not named)."""
 
     def __post_init__(self) -> None:
         for name, columns in (("cylinders", 3), ("boxes", 5), ("walls", 5)):
@@ -80,6 +84,8 @@ class Arena:
         _bounded("arena goal_radius and height", (self.goal_radius, self.height))
         if self.goal_radius < 0.0 or self.height < 0.0:
             raise FuzzyQError(f"arena goal_radius and height must be >= 0, got {self.goal_radius}, {self.height}")
+        if not (isinstance(self.layout, str) and len(self.layout) <= MAX_LAYOUT_NAME and self.layout.isprintable()):
+            raise FuzzyQError(f"arena layout must be a printable name of at most {MAX_LAYOUT_NAME} characters")
         object.__setattr__(self, "goal", goal)
 
 
@@ -117,6 +123,10 @@ def encode_arena(arena: Arena, stamp_ns: int, frame_id: str = WORLD_FRAME) -> Ma
     markers.append(_marker("goal", 0, Marker.SPHERE, header, pose=(arena.goal[0], arena.goal[1], 0.0), scale=(d, d, d)))
     for marker in markers[1:]:
         marker.color.r, marker.color.g, marker.color.b = _COLORS[marker.ns]
+    if arena.layout:
+        label = _marker("layout", 0, Marker.TEXT_VIEW_FACING, header, pose=(0.0, 0.0, 0.0), scale=(0.0, 0.0, 0.3))
+        label.text = arena.layout
+        markers.append(label)
     return MarkerArray(markers=markers)
 
 
@@ -125,7 +135,7 @@ def decode_arena(msg: MarkerArray) -> Arena:
     FuzzyQError."""
     if len(msg.markers) > MAX_MARKERS:
         raise FuzzyQError(f"an arena holds at most {MAX_MARKERS} markers, got {len(msg.markers)}")
-    cylinders, boxes, walls, goals, heights = [], [], [], [], []
+    cylinders, boxes, walls, goals, heights, layouts = [], [], [], [], [], []
     for marker in msg.markers:
         if marker.action == Marker.DELETEALL:
             continue
@@ -138,11 +148,16 @@ def decode_arena(msg: MarkerArray) -> Arena:
         elif marker.ns == "goal" and marker.type == Marker.SPHERE:
             goals.append((p.x, p.y, 0.5 * s.x))
             continue
+        elif marker.ns == "layout" and marker.type == Marker.TEXT_VIEW_FACING:
+            layouts.append(marker.text)
+            continue
         else:
             raise FuzzyQError(f"arena marker ns {marker.ns!r} of type {marker.type} is not part of the contract")
         heights.append(s.z)
     if len(goals) != 1:
         raise FuzzyQError(f"arena must hold exactly one goal marker, got {len(goals)}")
+    if len(layouts) > 1:
+        raise FuzzyQError(f"arena holds at most one layout marker, got {len(layouts)}")
     return Arena(
         cylinders=np.array(cylinders, dtype=np.float64).reshape(-1, 3),
         boxes=np.array(boxes, dtype=np.float64).reshape(-1, 5),
@@ -150,4 +165,5 @@ def decode_arena(msg: MarkerArray) -> Arena:
         goal=np.array(goals[0][:2]),
         goal_radius=goals[0][2],
         height=max(heights, default=0.0),
+        layout=layouts[0] if layouts else "",
     )

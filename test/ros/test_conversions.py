@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -337,18 +338,21 @@ def test_arena_round_trip_and_markers() -> None:
         goal=np.array([1.5, -2.5]),
         goal_radius=0.3,
         height=0.5,
+        layout="random:7",
     )
     msg = wire(cv.encode_arena(arena, 7))
     assert msg.markers[0].action == Marker.DELETEALL
     kinds = [(m.ns, m.type) for m in msg.markers[1:]]
     assert kinds == [("obstacles", Marker.CYLINDER)] * 2 + [("obstacles", Marker.CUBE)] + [
         ("walls", Marker.CUBE)
-    ] * 2 + [("goal", Marker.SPHERE)]
+    ] * 2 + [("goal", Marker.SPHERE), ("layout", Marker.TEXT_VIEW_FACING)]
     assert {m.header.frame_id for m in msg.markers} == {"world"}
     back = cv.decode_arena(msg)
     for name in ("cylinders", "boxes", "walls", "goal"):
         np.testing.assert_allclose(getattr(back, name), getattr(arena, name), atol=1e-12)
-    assert (back.goal_radius, back.height) == (arena.goal_radius, arena.height)
+    assert (back.goal_radius, back.height, back.layout) == (arena.goal_radius, arena.height, "random:7")
+    unnamed = cv.decode_arena(wire(cv.encode_arena(dataclasses.replace(arena, layout=""), 7)))
+    assert unnamed.layout == "" and len(unnamed.cylinders) == 2
 
 
 def test_arena_rejections() -> None:
@@ -360,6 +364,13 @@ def test_arena_rejections() -> None:
         cv.Arena(np.array([[math.nan, 0, 1]]), np.zeros((0, 5)), np.zeros((0, 5)), np.zeros(2), 0.3, 0.5)
     with pytest.raises(FuzzyQError, match="goal must be a finite"):
         cv.Arena(np.zeros((0, 3)), np.zeros((0, 5)), np.zeros((0, 5)), np.zeros(3), 0.3, 0.5)
+    goal = Marker(ns="goal", type=Marker.SPHERE)
+    named = [Marker(ns="layout", type=Marker.TEXT_VIEW_FACING, text=text) for text in ("random:6", "corridor")]
+    with pytest.raises(FuzzyQError, match="at most one layout marker, got 2"):
+        cv.decode_arena(MarkerArray(markers=[goal, *named]))
+    for text in ("x" * 65, "bad\x1b[31m"):
+        with pytest.raises(FuzzyQError, match="printable name of at most 64"):
+            cv.decode_arena(MarkerArray(markers=[goal, Marker(ns="layout", type=Marker.TEXT_VIEW_FACING, text=text)]))
 
 
 def test_qos_profiles_follow_the_contract() -> None:

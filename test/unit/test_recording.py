@@ -41,6 +41,7 @@ def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_p
             walls=np.array([[0.0, 4.0, 4.0, 0.05, 0.0], [0.0, -4.0, 4.0, 0.05, 0.0]]),
             goal=np.array([3.0, 3.0]),
             goal_radius=0.3,
+            layout="cluttered" if reset_ns else "random:6",
         )
     angles = -np.pi + 2 * np.pi / 16 * np.arange(16)
     for step in range(5):
@@ -73,6 +74,7 @@ def test_recording_reads_back_with_return_series_singular_values_and_arena(tmp_p
     recording.close()
     rows = rrd_entities(path)
     assert rows["/episode/return"] == rows["/episode/length"] == rows["/episode/epsilon"] == 7
+    assert rows["/arena/layout"] == 2, "each episode's layout, beside its scene"
     assert rows["/episode/outcome"] == 7
     assert rows["/rates/success"] == rows["/rates/collision"] == rows["/rates/timeout"] == 7
     assert rows["/singular_values/latest/mode0"] == rows["/singular_values/latest/mode1"] == 1

@@ -11,7 +11,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fuzzy_q_ros.errors import FuzzyQError
-from sim_node.layouts import Layout, Obstacle
+from fuzzy_q_ros.task import MIXED_LAYOUTS, MIXED_OBSTACLES
+from sim_node.layouts import CLUTTERED_COUNT, Layout, Obstacle
 from sim_node.world import World, WorldConfig
 
 RAY_TOLERANCE = 1e-6
@@ -194,7 +195,7 @@ def free_cells_connected(layout: Layout, radius: float, cell: float = 0.04) -> b
 
 
 @settings(max_examples=20, deadline=None)
-@given(seed=st.integers(0, 2**32), layout=st.sampled_from(["random", "cluttered", "corridor"]))
+@given(seed=st.integers(0, 2**32), layout=st.sampled_from(["random", "cluttered", "corridor", "mixed"]))
 def test_placement_never_blocks_start_or_goal(seed: int, layout: str) -> None:
     config = WorldConfig(layout=layout)
     with World(config) as world:
@@ -203,7 +204,7 @@ def test_placement_never_blocks_start_or_goal(seed: int, layout: str) -> None:
         margin = config.robot_radius + config.clearance
         assert arena.free_distance(*arena.start[:2]) >= margin and arena.free_distance(*arena.goal) >= margin
         assert math.dist(arena.start[:2], arena.goal) >= config.min_start_goal_distance
-        if layout != "corridor":
+        if not arena.name.startswith("corridor"):
             for i, a in enumerate(arena.obstacles):
                 for b in arena.obstacles[i + 1:]:
                     assert math.dist((a.x, a.y), (b.x, b.y)) - a.bounding_radius - b.bounding_radius >= config.min_gap
@@ -232,3 +233,30 @@ def test_malformed_velocity_is_rejected(velocity: object) -> None:
 def test_impossible_obstacle_count_is_a_user_error() -> None:
     with World(WorldConfig(obstacle_count=60)) as world, pytest.raises(FuzzyQError, match="obstacle_count"):
         world.reset(0)
+
+
+def test_mixed_draws_its_layouts_per_episode_from_the_seed_and_the_others_are_unchanged() -> None:
+    """``mixed``: every episode is one of the mixed layouts (random with 4-10 obstacles, cluttered, corridor), drawn
+    from the episode seed: the same seed gives the same worlds, each named by its layout; the other layouts name
+    theirs too."""
+    def episodes(layout: str, seed: int, count: int) -> list[tuple[str, tuple, tuple, int]]:
+        with World(WorldConfig(layout=layout, seed=seed)) as world:
+            drawn = []
+            for _ in range(count):
+                world.reset()
+                arena = world.layout
+                drawn.append((arena.name, arena.start, arena.goal, len(arena.obstacles)))
+            return drawn
+
+    mixed = episodes("mixed", 5, 60)
+    assert mixed == episodes("mixed", 5, 60), "the same seed, the same sequence of worlds"
+    assert mixed != episodes("mixed", 6, 60)
+    kinds = {name.split(":")[0] for name, *_ in mixed}
+    assert kinds == set(MIXED_LAYOUTS)
+    for name, _, _, count in mixed:
+        if name.startswith("random:"):
+            assert int(name.split(":")[1]) == count and MIXED_OBSTACLES[0] <= count <= MIXED_OBSTACLES[1]
+        elif name == "cluttered":
+            assert count == CLUTTERED_COUNT
+    assert {name for name, *_ in episodes("cluttered", 5, 3)} == {"cluttered"}
+    assert {name for name, *_ in episodes("random", 5, 3)} == {f"random:{WorldConfig().obstacle_count}"}
