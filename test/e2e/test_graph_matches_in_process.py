@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -43,13 +43,12 @@ def _arrays(path: Path) -> dict[str, np.ndarray]:
 
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("form", sorted(FORMS))
-def test_graph_and_in_process_training_learn_the_same_rule_base(form: str, tmp_path: Path) -> None:
+def test_graph_and_in_process_training_learn_the_same_rule_base(
+        form: str, tmp_path: Path, fuzzy_q: Callable[..., subprocess.CompletedProcess[str]]) -> None:
     rule_base, parameters = FORMS[form]
     options = [f"--{name.replace('_', '-')}={value}" for name, value in parameters.items()]
-    done = subprocess.run([sys.executable, "-m", "fuzzy_q_ros.cli", "train", "--out", str(tmp_path / "graph"),
-                           "--steps", str(STEPS), "--seed", str(SEED), "--rule-base", rule_base, *options,
-                           "--eval-episodes", "0", "--max-minutes", "0", "--json"],
-                          capture_output=True, text=True, timeout=240)
+    done = fuzzy_q("train", "--out", tmp_path / "graph", "--steps", str(STEPS), "--seed", str(SEED), "--rule-base",
+                   rule_base, *options, "--eval-episodes", "0", "--max-minutes", "0", "--json", timeout=240)
     assert done.returncode == 0, done.stderr[-3000:]
     summary = json.loads(done.stdout)
     graph = load_learner(tmp_path / "graph" / "checkpoint.npz")
