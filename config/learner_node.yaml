@@ -45,3 +45,5 @@ learner_node:
     trace_decay: 0.0
     trace_cutoff: 0.01
     seed: 0                              # exploration seed
+    replay_ratio: 0                      # transitions replayed from the buffer after each learning step (0 = no replay)
+    replay_capacity: 100000              # transitions the replay buffer holds (the newest)

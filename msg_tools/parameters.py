@@ -151,6 +151,9 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "trace_decay": "λ of Watkins's Q(λ), in [0, 1); 0 switches eligibility traces off",
         "trace_cutoff": "trace entries whose weight (γλ)^age falls below this are dropped",
         "seed": "seed of the exploration generator",
+        "replay_ratio": ("transitions replayed from the buffer after each learning step (eq. 7, current step sizes, no "
+                         "visit counted; 0: no replay)"),
+        "replay_capacity": "transitions the replay buffer holds (the newest)",
     },
     "episode_runner": {
         "first_seed": "seed of the first episode; episode i runs on seed first_seed + i (the seeds of fuzzy_q eval)",
@@ -204,7 +207,8 @@ RANGES: dict[str, dict[str, Range]] = {
         "step_size": _RATIO, "step_size_exponent": Range(0.0, 10.0),
         "step_size_horizon": Range(1, COUNT_MAX), "epsilon_start": _RATIO, "epsilon_end": _RATIO,
         "epsilon_decay_steps": Range(0, COUNT_MAX), "temperature": Range(0.0, 1e12), "trace_decay": _RATIO,
-        "trace_cutoff": _RATIO, "seed": Range(0, INT64_MAX),
+        "trace_cutoff": _RATIO, "seed": Range(0, INT64_MAX), "replay_ratio": Range(0, 1024),
+        "replay_capacity": Range(1, 10**7),
     },
     "episode_runner": {
         "first_seed": Range(0, INT64_MAX), "episodes": Range(1, COUNT_MAX), "goal_subscribers": Range(0, 1024),

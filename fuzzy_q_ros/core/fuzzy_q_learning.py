@@ -43,9 +43,17 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from fuzzy_q_ros.core.replay import ReplayBuffer, Transition
 from fuzzy_q_ros.errors import FuzzyQError, check_choice, check_number
 
 STEP_SIZE_SCHEDULES = ("constant", "visits", "steps")
+MAX_REPLAY_RATIO = 1024
+"""The most replays per learning step a configuration may ask for."""
+MAX_REPLAY_CAPACITY = 10**7
+"""The most transitions a replay buffer may hold (about 1.8 GB of float64 states at N = 11)."""
+REPLAY_STREAM = 1
+"""The replay sampler's generator is seeded ``[seed, REPLAY_STREAM]``: its own stream, so that replay leaves the
+exploration draws of a run unchanged."""
 EXPLORATIONS = ("epsilon", "boltzmann")
 
 
@@ -148,6 +156,11 @@ class FQLConfig:
     """Trace entries whose weight (γλ)^age falls below this are dropped, in [0, 1)."""
     seed: int = 0
     """Seed of the learner's numpy Generator (exploration), >= 0."""
+    replay_ratio: int = 0
+    """K: transitions replayed from the :class:`~fuzzy_q_ros.core.replay.ReplayBuffer` after each learning step (0:
+    no replay), >= 0. They apply eq. 7 with the current step sizes and count no visits."""
+    replay_capacity: int = 100_000
+    """Transitions the replay buffer holds (the newest), >= 1."""
 
     def __post_init__(self) -> None:
         field = "FQLConfig.{}".format
@@ -164,6 +177,11 @@ class FQLConfig:
         check_number(field("temperature"), self.temperature, 0.0, low_open=True)
         check_number(field("trace_decay"), self.trace_decay, 0.0, 1.0, high_open=True)
         check_number(field("trace_cutoff"), self.trace_cutoff, 0.0, 1.0, high_open=True)
+        check_number(field("replay_ratio"), self.replay_ratio, 0, MAX_REPLAY_RATIO, integer=True)
+        check_number(field("replay_capacity"), self.replay_capacity, 1, MAX_REPLAY_CAPACITY, integer=True)
+        if self.replay_ratio and self.trace_decay:
+            raise FuzzyQError("FQLConfig.replay_ratio and trace_decay: replay applies one-step targets; use one or "
+                              "the other")
 
     @property
     def step(self) -> StepSize:
@@ -217,6 +235,10 @@ class FuzzyQLearner:
         self._trace_factor = self.config.discount * self.config.trace_decay
         self._traces: list[list[Any]] = []
         self._version = object()
+        self.replay_buffer: ReplayBuffer | None = None
+        """The transitions replayed (``replay_ratio`` > 0), created at the first learning step."""
+        self.replay_rng = np.random.default_rng([self.config.seed, REPLAY_STREAM])
+        """The replay sampler's generator (its own stream: replay leaves exploration's draws unchanged)."""
 
     @property
     def n_actions(self) -> int:
@@ -329,8 +351,35 @@ class FuzzyQLearner:
             vf.td_update(firing, action, td_error, self._step)
             vf.visit(firing, action)
         self.global_step += 1
+        if self.config.replay_ratio:
+            self._replay_after(current.state, action, reward, self._evaluation(next_state).state, terminated)
         if terminated or truncated:
             self.end_episode()
+        return td_error
+
+    def _replay_after(self, state: np.ndarray, action: int, reward: float, next_state: np.ndarray,
+                      terminated: bool) -> None:
+        """Store the step's transition, then replay ``replay_ratio`` transitions drawn uniformly from the buffer
+        (the step's own one among the candidates; combined replay: it was just applied online)."""
+        if self.replay_buffer is None:
+            self.replay_buffer = ReplayBuffer(self.config.replay_capacity, state.shape[0])
+        buffer = self.replay_buffer
+        buffer.add(state, action, reward, next_state, terminated)
+        for index in buffer.sample(self.replay_rng, self.config.replay_ratio):
+            self.replay(buffer[int(index)])
+
+    def replay(self, transition: Transition) -> float:
+        """Eq. 7 for a stored transition, fired on the value function as it is now: the same target as
+        :meth:`learn` (no bootstrap from a terminal s'), the current step sizes, no visit counted, no step or
+        episode counted. Returns δ."""
+        vf = self.value_function
+        current = self.evaluate(transition.state)
+        target = transition.reward
+        if not transition.terminated:
+            target += self.config.discount * float(self._values(self.evaluate(transition.next_state)).max())
+        td_error = target - float(self._values(current)[transition.action])
+        self._version = object()
+        vf.td_update(current.firing, transition.action, td_error, self._step)
         return td_error
 
     def end_episode(self) -> None:
