@@ -21,7 +21,8 @@ FuzzyQError naming the file and the problem.
 Limits, checked from the zip directory and each entry's ``.npy`` header before any array is read into memory: at
 most :data:`MAX_ENTRIES` entries, each one's size as stored equal to what its header declares (shape × item size),
 at most :data:`MAX_CHECKPOINT_BYTES` of arrays in all once decompressed (a zip bomb is refused by its declared
-sizes), a metadata entry of at most :data:`MAX_META_BYTES` holding strict JSON (no ``NaN`` or ``Infinity``), and
+sizes), every array of real floating point (:data:`ARRAY_KIND`), a metadata entry of at most
+:data:`MAX_META_BYTES` holding strict JSON (no ``NaN`` or ``Infinity``), and
 counters in ``[0, 2**63)``.
 """
 
@@ -47,9 +48,10 @@ MAX_CHECKPOINT_BYTES = 2**31
 MAX_META_BYTES = 2**24
 MAX_ENTRIES = 4096
 MAX_COUNTER = 2**63 - 1
-NUMERIC_KINDS = frozenset("fiu")
-"""The numpy dtype kinds a checkpoint array may have (real floats, signed and unsigned integers): strings, complex
-numbers, booleans, dates and raw bytes are refused from the header, before any reader would cast them."""
+ARRAY_KIND = "f"
+"""The numpy dtype kind of every checkpoint array: real floating point (the format stores no integer counts, visit
+counts are summed firing strengths). Integers, strings, complex numbers, booleans, dates and raw bytes are refused
+from the header, before any reader would cast them."""
 NPY_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
 FORMAT_NAME = "fuzzy_q_ros.core.checkpoint"
 FORMAT_VERSION = 1
@@ -139,9 +141,9 @@ def check_archive(path: Path, archive: zipfile.ZipFile) -> None:
             header = entry.tell()
         if dtype.hasobject:
             raise FuzzyQError(f"checkpoint {path}: entry {info.filename!r} holds objects (pickle), refused")
-        if dtype.kind not in NUMERIC_KINDS:
+        if dtype.kind != ARRAY_KIND:
             raise FuzzyQError(f"checkpoint {path}: entry {info.filename!r} holds {dtype} values; a checkpoint's "
-                              "arrays are real floating point or integers")
+                              "arrays are real floating point")
         declared = math.prod(shape) * dtype.itemsize
         if declared + header != info.file_size:
             raise FuzzyQError(f"checkpoint {path}: entry {info.filename!r} declares shape {shape} of {dtype} "

@@ -41,12 +41,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from fuzzy_q_ros.core.checkpoint import MAX_CHECKPOINT_BYTES, load_learner, save_learner
+from fuzzy_q_ros.core.checkpoint import MAX_CHECKPOINT_BYTES, save_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.agent import NavigationAgent
+from fuzzy_q_ros.navigation.checkpoints import load_learner
 from fuzzy_q_ros.navigation.defaults import (
     ADAPTIVE_MAX_PARAMETERS,
     CHECKPOINT_EVERY_EPISODES,

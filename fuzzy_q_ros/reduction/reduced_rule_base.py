@@ -198,6 +198,7 @@ class ReducedRuleBase:
         if reduced.core.shape != reduced.ranks or reduced.shape != (*meta["state_sizes"], meta["n_actions"]):
             raise FuzzyQError(f"checkpoint {path}: core {reduced.core.shape} and bases {reduced.shape} do not fit "
                               f"the recorded ranks and sizes")
+        check_stored_shapes(reduced, arrays, path)
         return reduced
 
     def _action_partition(self) -> RuspiniPartition:
@@ -223,6 +224,21 @@ class ReducedRuleBase:
             m2 = m.reshape(rows, m.shape[-1])
             table = np.einsum("br,brj->bj", m2, table.reshape(rows, m2.shape[1], -1))
         return (table @ self.bases[-1].T).reshape(*batch, -1)
+
+
+def check_stored_shapes(reduced: ReducedRuleBase, arrays: Mapping[str, np.ndarray], path: Path) -> None:
+    """FuzzyQError naming the entry unless the arrays of a ``reduced`` checkpoint have the shapes its partitions
+    imply: every ``basis_<n>`` (I_n, r_n), every ``singular_values_<n>`` (I_n,), ``q`` (I_1, …, I_N, U), the
+    partitions' sizes being ``state_centres_<n>``'s and ``action_centres``'s."""
+    sizes = (*(partition.size for partition in reduced.partitions), reduced._action_partition().size)
+    expected = {**{f"basis_{n}": (size, rank) for n, (size, rank) in enumerate(zip(sizes, reduced.ranks, strict=True))},
+                **{f"singular_values_{n}": (size,) for n, size in enumerate(sizes)}, "q": sizes}
+    for name, shape in expected.items():
+        if name not in arrays:
+            raise FuzzyQError(f"checkpoint {path}: missing entry {name!r} of a reduced rule base")
+        if arrays[name].shape != shape:
+            raise FuzzyQError(f"checkpoint {path}: entry {name!r} has shape {arrays[name].shape}, the partitions "
+                              f"imply {shape}")
 
 
 register_kind(ReducedRuleBase.checkpoint_kind, ReducedRuleBase.from_checkpoint)

@@ -44,9 +44,10 @@ NS = 1_000_000_000
 
 @pytest.fixture(scope="module")
 def random_diff_drive_checkpoint(tmp_path_factory: pytest.TempPathFactory, random_checkpoint: Path) -> Path:
-    """``random_checkpoint``'s rule base recorded as trained for the diff_drive robot."""
+    """``random_checkpoint``'s rule base (of the named design ``default``) recorded as trained for the diff_drive
+    robot on that design, as ``fuzzy_q train --robot diff_drive --design default`` records it."""
     return save_learner(tmp_path_factory.mktemp("policy") / "random_diff_drive.npz", load_learner(random_checkpoint),
-                        task={"robot": "diff_drive"})
+                        task={"robot": "diff_drive", "design": "default"})
 
 
 class Robot:

@@ -22,6 +22,7 @@ from fuzzy_q_ros.core import checkpoint
 from fuzzy_q_ros.core.checkpoint import load_learner, read_checkpoint, read_metadata, read_progress, save_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
 
 FuzzyQ = Callable[..., subprocess.CompletedProcess[str]]
 
@@ -151,11 +152,12 @@ def test_compress_out_a_directory_exits_2_without_traceback(good: Path, tmp_path
     assert "is a directory" in done.stderr and "Traceback" not in done.stderr
 
 
-@pytest.mark.parametrize("dtype", ["<U8", "complex128", "bool", "datetime64[s]", "V8"])
+@pytest.mark.parametrize("dtype", ["<U8", "complex128", "bool", "datetime64[s]", "V8", "int64", "uint8"])
 def test_arrays_that_are_not_real_numbers_are_refused_naming_the_entry(good: Path, tmp_path: Path, dtype: str,
                                                                         fuzzy_q: FuzzyQ) -> None:
-    """``q`` stored as strings or complex numbers was once cast by the readers (a ComplexWarning at most) and
-    accepted by eval, compress, the learner and policy_node: every reader goes through this check."""
+    """``q`` stored as strings, complex numbers or integers was once cast by the readers (a ComplexWarning at most)
+    and accepted by eval, compress, the learner and policy_node: every reader goes through this check (the format
+    stores no integer array)."""
     entries = entries_of(good)
     q = np.load(io.BytesIO(entries["q.npy"]))
     entries["q.npy"] = npy(np.zeros(q.shape, dtype=dtype))
@@ -163,3 +165,28 @@ def test_arrays_that_are_not_real_numbers_are_refused_naming_the_entry(good: Pat
     refused(forged, re.escape(f"entry 'q.npy' holds {np.dtype(dtype)} values"))
     done = fuzzy_q("compress", "--checkpoint", forged, "--ranks", "2,2,1,3", "--out", tmp_path / "out.npz")
     assert done.returncode == 2 and "entry 'q.npy'" in done.stderr and "Traceback" not in done.stderr, done.stderr
+
+
+@pytest.fixture
+def reduced(tmp_path: Path, trained_learner: Callable[..., FuzzyQLearner]) -> Path:
+    """A checkpoint of kind ``reduced`` (ranks 2, 2, 1, 3) of the trained rule base."""
+    learner = trained_learner()
+    rule_base = learner.value_function
+    reduced = reduce_rule_base(rule_base.q, rule_base.partitions, rule_base.action_partition, ranks=(2, 2, 1, 3))
+    return save_learner(tmp_path / "reduced.npz", FuzzyQLearner(reduced, learner.config, learner.rng))
+
+
+@pytest.mark.parametrize(("entry", "shape"), [("q", (4, 4, 2, 5)), ("q", (3, 4, 2, 5, 1)), ("basis_0", (3, 2, 1)),
+                                              ("singular_values_1", (5,)), ("singular_values_3", (5, 1))])
+def test_reduced_arrays_of_other_shapes_than_the_partitions_imply_are_refused(
+        reduced: Path, tmp_path: Path, entry: str, shape: tuple[int, ...]) -> None:
+    """A reduced checkpoint's ``q`` (what a plain numpy reader takes for the consequents), bases and singular values
+    of shapes its partitions deny were accepted: the reader ignored ``q`` and read a basis by its first and last
+    axes."""
+    entries = entries_of(reduced)
+    entries[f"{entry}.npy"] = npy(np.zeros(shape))
+    refused(write_zip(tmp_path / "forged.npz", entries), re.escape(f"entry {entry!r} has shape {shape}"))
+
+
+def test_a_reduced_checkpoint_of_the_right_shapes_loads(reduced: Path) -> None:
+    assert load_learner(reduced).value_function.ranks == (2, 2, 1, 3)

@@ -230,7 +230,7 @@ def test_a_checkpoint_records_its_robot_and_another_robot_refuses_it(tmp_path: P
     omni = DriveSettings(checkpoint=str(trained))
     with pytest.raises(FuzzyQError, match="trained for the diff_drive robot, not omni"):
         DrivingPolicy(omni, StateDesign(**{**design.__dict__, "robot": "omni"}))
-    with pytest.raises(FuzzyQError, match="trained for the omni robot, not diff_drive"):
+    with pytest.raises(FuzzyQError, match="labelled for the omni robot, but its partitions are the diff_drive robot's"):
         DrivingPolicy(DriveSettings(checkpoint=str(untagged), drive="diff_drive"), design)
     with pytest.raises(FuzzyQError, match="drive is 'omni' but the state design's robot is 'diff_drive'"):
         DrivingPolicy(omni, design)

@@ -7,9 +7,10 @@ it by HOSVD (exact without ``--ranks``/``--tol``; a reduced one from its core an
 :func:`~fuzzy_q_ros.reduction.hosvd.reduce_factored`, at most to its stored ranks), optionally applies the SN/NN
 transforms
 (Remark 1), writes a learner checkpoint of kind ``reduced`` (core, bases, singular values, partitions, ``q`` = the
-reduced tensor; the same hyper-parameters, counters, RNG state and task (the robot), so ``load_learner`` resumes
-from it) and reports the ranks, every mode's singular values, the Remark 2 bound beside the actual largest error
-over the grid and over random states, and the stored parameters and multiply-adds per inference, full vs reduced.
+reduced tensor; the same hyper-parameters, counters, RNG state and task labels (robot and design, checked on read
+and against the arrays before they are copied), so ``load_learner`` resumes from it) and reports the ranks, every
+mode's singular values, the Remark 2 bound beside the actual largest error over the grid and over random states,
+and the stored parameters and multiply-adds per inference, full vs reduced.
 The written checkpoint holds the represented tensor ``q``, so a rule base whose full tensor would exceed
 :data:`~fuzzy_q_ros.navigation.lifecycle.MAX_FULL_CONSEQUENTS` consequents (the ``dense`` design) is refused, naming
 its size.
@@ -55,10 +56,12 @@ def parse_ranks(text: str) -> tuple[int, ...]:
 
 def compress(args: argparse.Namespace) -> dict:
     """Reduce, measure and write; return the report (see the module docstring)."""
-    from fuzzy_q_ros.core.checkpoint import load_learner, read_task, save_learner
+    from fuzzy_q_ros.core.checkpoint import save_learner
     from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
     from fuzzy_q_ros.core.rule_base import RuleBase
+    from fuzzy_q_ros.navigation.checkpoints import load_learner
     from fuzzy_q_ros.navigation.lifecycle import refuse_unholdable
+    from fuzzy_q_ros.navigation.trained_task import read_labels
     from fuzzy_q_ros.reduction.cost import reduction_cost
     from fuzzy_q_ros.reduction.hosvd import reduce_factored, reduce_rule_base
     from fuzzy_q_ros.reduction.snnn import snnn
@@ -98,7 +101,7 @@ def compress(args: argparse.Namespace) -> dict:
     cost = reduction_cost(rule_base.shape, reduced.ranks)
     compressed = FuzzyQLearner(reduced, learner.config, learner.rng)
     compressed.episode, compressed.global_step = learner.episode, learner.global_step
-    save_learner(args.out, compressed, task=read_task(args.checkpoint))
+    save_learner(args.out, compressed, task=read_labels(args.checkpoint).to_task())
     return {
         "checkpoint": str(args.out),
         "kind": rule_base.checkpoint_kind,

@@ -181,6 +181,31 @@ def check_form(args: argparse.Namespace) -> None:
         raise FuzzyQError("--max-parameters: a budget of rank growth needs --growth-threshold")
 
 
+def check_resume(args: argparse.Namespace) -> None:
+    """FuzzyQError before any node starts when ``--resume``'s checkpoint is refused by its reader (labels its arrays
+    deny included) or was trained for another robot or state design than ``--robot`` and ``--design`` ask for (the
+    learner would refuse it only once the monitor and the sim run)."""
+    if args.resume is None:
+        return
+    from fuzzy_q_ros.navigation.checkpoints import load_learner
+    from fuzzy_q_ros.navigation.trained_task import read_labels
+
+    value_function = load_learner(args.resume).value_function
+    labels = read_labels(args.resume)
+    if labels.robot != args.robot:
+        raise FuzzyQError(f"--resume: {args.resume} was trained for the {labels.robot} robot, not --robot "
+                          f"{args.robot}: use --robot {labels.robot}")
+    _, design = robot_settings(args.robot)
+    if args.design is not None:
+        named = design_named(args.design)
+        design = dataclasses.replace(design, **{field: getattr(named, field) for field in DESIGN_PARAMETERS})
+    if not design.matches(value_function):
+        asked = f"--design {args.design}" if args.design is not None else f"the {args.robot} robot's own design"
+        hint = f": use --design {labels.design}" if labels.design is not None else ""
+        raise FuzzyQError(f"--resume: {args.resume} was trained with another state design than {asked} (its "
+                          f"partitions differ){hint}")
+
+
 def check_bind(address: str) -> None:
     """FuzzyQError before any node starts when ``--bind`` is neither an IP address nor a host name that resolves
     (the monitor would die on it at every restart)."""
@@ -347,6 +372,7 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise FuzzyQError(f"--out {out} exists and is not a directory")
     check_form(args)
+    check_resume(args)
     check_bind(args.bind)
     out.mkdir(parents=True, exist_ok=True)
     out = out.resolve()
