@@ -69,6 +69,17 @@ def make_node(name: str, context: object, tmp_path: Path) -> object:
         Parameter("recording_path", value=str(tmp_path / "m.rrd"))])
 
 
+def _declared_type(node: object, parameter: str, described: object) -> int:
+    """The type of ``parameter``'s value, or for one declared without a value (the learner's recipe parameters,
+    resolved by the node itself) the type its descriptor states: rclpy refuses to read it."""
+    from rclpy.exceptions import ParameterUninitializedException
+
+    try:
+        return node.get_parameter(parameter).type_.value
+    except ParameterUninitializedException:
+        return described.type
+
+
 @pytest.mark.parametrize("name", sorted(NODE_MODULES))
 def test_every_parameter_has_a_read_only_descriptor_with_its_type_and_range(name: str, ros_context: object,
                                                                            tmp_path: Path) -> None:
@@ -78,7 +89,7 @@ def test_every_parameter_has_a_read_only_descriptor_with_its_type_and_range(name
         for parameter, described in zip(names, node.describe_parameters(names), strict=True):
             assert described.description, f"{name} {parameter} has no description"
             assert described.read_only, parameter
-            assert described.type == node.get_parameter(parameter).type_.value
+            assert described.type == _declared_type(node, parameter, described), parameter
             limits = RANGES.get(name, {}).get(parameter)
             if described.type == ParameterType.PARAMETER_INTEGER and limits is not None:
                 [bounds] = described.integer_range
@@ -86,7 +97,8 @@ def test_every_parameter_has_a_read_only_descriptor_with_its_type_and_range(name
             if described.type == ParameterType.PARAMETER_DOUBLE and limits is not None:
                 [bounds] = described.floating_point_range
                 assert (bounds.from_value, bounds.to_value) == (limits.low, limits.high)
-        numeric = {p for p in names if node.get_parameter(p).type_ in (Parameter.Type.INTEGER, Parameter.Type.DOUBLE)}
+        numeric = {parameter for parameter, described in zip(names, node.describe_parameters(names), strict=True)
+                   if described.type in (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE)}
         assert numeric == set(RANGES[name]), "every number has a range, every range names a declared number"
         [result] = node.set_parameters([Parameter(names[0], value=node.get_parameter(names[0]).value)])
         assert not result.successful and "read-only" in result.reason
