@@ -32,7 +32,10 @@ greedily on a checkpoint and maps the chosen heading to the robot's command, wit
   (keeping the direction) and ``max_angular_speed``.
 * **Safety** (:meth:`DrivingPolicy.status`): the command is zero when no goal is set (``idle``), when the goal is
   within ``goal_tolerance`` (``reached``, until a new goal arrives) and when the last scan or odometry is older than
-  ``input_timeout`` or has never come (``stale_input``); otherwise the policy drives (``active``).
+  ``input_timeout`` or has never come (``stale_input``); otherwise the policy drives (``active``). A scan with no
+  usable beam (:func:`has_usable_beam`: every beam NaN or outside its limits, a blind sensor) is no scan: it
+  replaces the last one, so the goal is ``stale_input`` until a scan with a measurement comes (every sector would
+  read as blocked, and still the policy would pick a heading and drive at full speed, blind).
 """
 
 from __future__ import annotations
@@ -186,6 +189,12 @@ class Decision(NamedTuple):
     action: int
     heading: float
     command: tuple[float, float, float]
+
+
+def has_usable_beam(measured: np.ndarray) -> bool:
+    """Whether a scan whose beams are measurements where ``measured`` (K,) is True has any: a scan with none is no
+    scan (module docstring, Safety)."""
+    return bool(np.any(measured))
 
 
 def measured_beams(scan: RangeScan, scan_yaw: float = 0.0) -> Beams:

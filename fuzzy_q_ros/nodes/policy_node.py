@@ -12,7 +12,10 @@ while the goal is ``active``, decides greedily from the newest scan and odometry
 ``trigger: scan`` the decision is taken as each scan arrives and the timer only enforces the safety rules. On
 entering ``idle``, ``reached`` or ``stale_input``, and at shutdown, one zero command is published (then nothing,
 so a teleop tool on the same topic is not overridden). Messages that cannot be used (malformed, non-finite, in
-another frame than ``odom_frame``) are rejected with a logged reason and a counter; the node keeps running.
+another frame than ``odom_frame``) are rejected with a logged reason and a counter; the node keeps running. A scan
+with no usable beam (every beam NaN or outside its limits: a blind sensor) is no scan: it is rejected as ``no usable
+beam`` and replaces the last one, so the goal is ``stale_input`` (zero command) until a scan with a measurement
+comes.
 
 The subscriptions are made odometry first, then scan, then goal: an executor takes the messages that are ready
 together in that order, so a scan that arrives with the odometry of the same instant is decided on with that pose,
@@ -41,7 +44,13 @@ from std_msgs.msg import String
 from fuzzy_q_ros.core.threads import one_blas_thread
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.geometry import PlanarPose
-from fuzzy_q_ros.navigation.driving import DrivingPolicy, RangeScan, policy_node_parameters, split_parameters
+from fuzzy_q_ros.navigation.driving import (
+    DrivingPolicy,
+    RangeScan,
+    has_usable_beam,
+    policy_node_parameters,
+    split_parameters,
+)
 from msg_tools import conversions as cv
 from msg_tools import rejections
 from msg_tools import standard as st
@@ -69,6 +78,8 @@ class PolicyNode(Node):
         self.scan: RangeScan | None = None
         self.scan_time: float | None = None
         self.scan_received = 0.0
+        self.blind = False
+        """The last scan had no usable beam: no scan until one with a measurement comes (``stale_input``)."""
         self.pose: PlanarPose | None = None
         self.odom_time: float | None = None
         self.goal_status = ""
@@ -110,9 +121,15 @@ class PolicyNode(Node):
         except FuzzyQError as error:
             self.reject(cv.SCAN_TOPIC, "malformed", error)
             return
+        if not has_usable_beam(scan.measured):
+            self.scan, self.scan_time, self.blind = None, None, True
+            self.reject(cv.SCAN_TOPIC, "no usable beam", f"none of its {scan.measured.size} beams is a measurement "
+                                                         "(NaN or outside [range_min, range_max]): no scan")
+            self.control(decide=False)
+            return
         self.counters["scans"] += 1
         self.scan = RangeScan(scan.ranges, scan.measured, scan.angle_min, scan.angle_increment)
-        self.scan_time, self.scan_received = self.now(), received
+        self.scan_time, self.scan_received, self.blind = self.now(), received, False
         if self.settings.trigger == "scan":
             self.control(decide=True)
 
@@ -187,7 +204,8 @@ class PolicyNode(Node):
         now, timeout = self.now(), self.settings.input_timeout
         stale = [name for name, at in (("/scan", self.scan_time), ("/odom", self.odom_time))
                  if at is None or now - at > timeout]
-        return f" ({', '.join(stale)} older than {timeout} s or never received)"
+        blind = "; the last /scan had no usable beam" if self.blind else ""
+        return f" ({', '.join(stale)} older than {timeout} s or never received{blind})"
 
     def publish_diagnostics(self) -> None:
         counters = dict(sorted(self.counters.items()))

@@ -291,6 +291,39 @@ def test_safety_zero_commands_and_bad_input(random_checkpoint: Path, robot: Robo
     robot.until(lambda: robot.commands[-1][1] == (0.0, 0.0, 0.0), "the stop at shutdown")
 
 
+def test_a_scan_with_no_usable_beam_is_no_scan(random_checkpoint: Path, robot: Robot, ros_context: object) -> None:
+    """A blind sensor: an all-NaN scan (and one whose every beam is beyond its range_max) kept the policy
+    ``active``, commanding full speed with every sector read as blocked. Now it is rejected as ``no usable beam``:
+    the goal turns ``stale_input`` with one zero command, /diagnostics says why, and a usable scan drives again."""
+    node = policy_node(ros_context, checkpoint=str(random_checkpoint), input_timeout=1e6)
+    robot.executor.add_node(node)
+    seeing = st.encode_laser_scan(np.full(16, 3.0), angle_min=-math.pi, angle_increment=math.pi / 8, range_min=0.0,
+                                  range_max=4.0)
+    odometry = st.encode_odometry(0.0, 0.0, 0.0)
+    try:
+        robot.connected(robot.scan_pub, robot.odom_pub, robot.goal_pub)
+        robot.stream = (seeing, odometry)
+        robot.goal_pub.publish(st.encode_pose_stamped(5.0, 1.0))
+        robot.until(lambda: robot.statuses[-1:] == ["active"] and len(robot.commands) >= 3, "driving")
+        for blind in (np.full(16, math.nan), np.full(16, 9.0)):
+            robot.stream = (st.encode_laser_scan(blind, angle_min=-math.pi, angle_increment=math.pi / 8,
+                                                 range_min=0.0, range_max=4.0), odometry)
+            robot.until(lambda: robot.statuses[-1] == "stale_input" and robot.commands[-1][1] == (0.0, 0.0, 0.0),
+                        "the stop on a blind scan")
+            stopped, rejected = len(robot.commands), node.counters["rejected /scan: no usable beam"]
+            robot.until(lambda seen=rejected: node.counters["rejected /scan: no usable beam"] >= seen + 10,
+                        "more blind scans")
+            assert len(robot.commands) == stopped, "one zero command, then nothing while blind"
+            robot.until(lambda: any("no usable beam" in s.message for s in robot.diagnostics), "the reason",
+                        timeout=5.0)
+            robot.stream = (seeing, odometry)
+            robot.until(lambda: robot.statuses[-1] == "active" and robot.commands[-1][1] != (0.0, 0.0, 0.0),
+                        "driving again on a usable scan")
+            robot.diagnostics.clear()
+    finally:
+        destroy(robot, node)
+
+
 def test_a_stale_scan_stops_the_robot_within_two_control_periods(random_checkpoint: Path, ros_context: object,
                                                                  spin_until: Callable[..., None]) -> None:
     """The node in its own process from config/policy_node.yaml with use_sim_time; the test publishes /clock
