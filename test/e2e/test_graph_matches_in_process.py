@@ -4,10 +4,11 @@ end with the same rule base, for every form (full, reduced, reduced from scratch
 The learner node takes its form's recipe itself (:func:`fuzzy_q_ros.navigation.lifecycle.form_recipe`), so a
 recipe applied by one path and not the other shows here as different rule bases.
 
-The graph's LaserScans carry float32 and the in-process world float64: the rule bases agree to float32 precision,
-except that a goal bearing rounded across the ±π wrap can move a visit of the memory dimension between its sets at
--π and π (the same heading, at the two ends of its partition) in the reduced forms' visit model; the test allows that
-move and nothing else."""
+The graph's LaserScans carry float32 (the ranges, the goal's bearing and distance) where the in-process world hands
+over float64, and the reduced forms' smooth Q̃ has near-ties a rounding can flip; so the in-process side here sees
+what the messages carry (its world's observations rounded to float32, :func:`as_messages_carry`) and uses one BLAS
+thread as the learner node does (the sums of a product depend on how it is split), and the two rule bases must then
+be equal entry for entry."""
 
 from __future__ import annotations
 
@@ -18,11 +19,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` extra")
 
 from fuzzy_q_ros.core.checkpoint import load_learner, save_learner
 from fuzzy_q_ros.navigation.training import TrainConfig, train
+from sim_node.world import World, WorldObservation
 
 pytestmark = pytest.mark.slow
 STEPS = 1500
@@ -36,6 +39,14 @@ FORMS = {
 """Test id -> (rule base, learner parameters given to both paths)."""
 
 
+def as_messages_carry(observation: WorldObservation) -> WorldObservation:
+    """``observation`` as the LaserScans of ``/scan`` and ``/goal`` carry it: ranges, goal bearing and distance in
+    float32."""
+    return observation._replace(ranges=observation.ranges.astype(np.float32).astype(np.float64),
+                                goal_bearing=float(np.float32(observation.goal_bearing)),
+                                goal_distance=float(np.float32(observation.goal_distance)))
+
+
 def _arrays(path: Path) -> dict[str, np.ndarray]:
     with np.load(path, allow_pickle=False) as stored:
         return {name: stored[name] for name in stored.files if name != "_meta"}
@@ -44,7 +55,8 @@ def _arrays(path: Path) -> dict[str, np.ndarray]:
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("form", sorted(FORMS))
 def test_graph_and_in_process_training_learn_the_same_rule_base(
-        form: str, tmp_path: Path, fuzzy_q: Callable[..., subprocess.CompletedProcess[str]]) -> None:
+        form: str, tmp_path: Path, fuzzy_q: Callable[..., subprocess.CompletedProcess[str]],
+        monkeypatch: pytest.MonkeyPatch) -> None:
     rule_base, parameters = FORMS[form]
     options = [f"--{name.replace('_', '-')}={value}" for name, value in parameters.items()]
     done = fuzzy_q("train", "--out", tmp_path / "graph", "--steps", str(STEPS), "--seed", str(SEED), "--rule-base",
@@ -53,7 +65,10 @@ def test_graph_and_in_process_training_learn_the_same_rule_base(
     summary = json.loads(done.stdout)
     graph = load_learner(tmp_path / "graph" / "checkpoint.npz")
 
-    local = train(TrainConfig(steps=STEPS, seed=SEED, rule_base=rule_base, parameters=parameters)).learner
+    observe = World._observe
+    monkeypatch.setattr(World, "_observe", lambda world: as_messages_carry(observe(world)))
+    with threadpool_limits(limits=1, user_api="blas"):
+        local = train(TrainConfig(steps=STEPS, seed=SEED, rule_base=rule_base, parameters=parameters)).learner
     save_learner(tmp_path / "local.npz", local)
 
     assert (graph.global_step, graph.episode) == (local.global_step, local.episode) == (
@@ -63,11 +78,5 @@ def test_graph_and_in_process_training_learn_the_same_rule_base(
     assert getattr(graph.value_function, "ranks", None) == getattr(local.value_function, "ranks", None)
     ours, theirs = _arrays(tmp_path / "graph" / "checkpoint.npz"), _arrays(tmp_path / "local.npz")
     assert sorted(ours) == sorted(theirs)
-    memory = f"visit_marginal_{len(graph.value_function.partitions) - 1}"
-    differ = sorted(name for name in ours if not np.allclose(ours[name], theirs[name], rtol=1e-5, atol=1e-7))
-    assert set(differ) <= {memory}, f"arrays that differ: {differ}"
-    if differ:
-        moved = ours[memory] - theirs[memory]
-        assert ours[memory].sum() == pytest.approx(theirs[memory].sum()), "the same visits in all"
-        assert np.allclose(moved[1:-1], 0.0, atol=1e-6) and moved[0] == pytest.approx(-moved[-1]), \
-            "only between the memory sets at -π and π, the same heading"
+    differ = sorted(name for name in ours if not np.array_equal(ours[name], theirs[name]))
+    assert differ == [], f"arrays that differ: {differ}"
