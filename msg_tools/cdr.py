@@ -256,9 +256,11 @@ def read_twist_stamped(data: bytes) -> TwistStampedFields:
     return TwistStampedFields(sec, nanosec, frame_id, values[:3], values[3:])
 
 
-def read_diagnostic_array(data: bytes, max_statuses: int | None = None) -> DiagnosticArrayFields:
+def read_diagnostic_array(data: bytes, max_statuses: int | None = None,
+                          max_values: int | None = None) -> DiagnosticArrayFields:
     """A serialized DiagnosticArray as its fields; with ``max_statuses``, an array of more statuses is refused from
-    its count, before any status is read (a hostile array costs O(1) to refuse)."""
+    its count, before any status is read, and with ``max_values`` a status of more key-values from its count, before
+    they are read (a hostile array costs O(1) to refuse)."""
     reader = _Reader(data, "DiagnosticArray")
     sec, nanosec, frame_id = reader.stamp_and_frame()
     count = reader.count(1)
@@ -268,7 +270,10 @@ def read_diagnostic_array(data: bytes, max_statuses: int | None = None) -> Diagn
     for _ in range(count):
         (level,) = reader.unpack("B", 1)
         name, message, hardware_id = reader.strings(3)
-        texts = reader.strings(2 * reader.count(8))
+        pairs = reader.count(8)
+        if max_values is not None and pairs > max_values:
+            raise MalformedMessageError(f"a DiagnosticStatus of {pairs} values (at most {max_values} are read)")
+        texts = reader.strings(2 * pairs)
         values = tuple(map(KeyValueFields, texts[::2], texts[1::2]))
         status.append(StatusFields(level, name, message, hardware_id, values))
     return DiagnosticArrayFields(sec, nanosec, frame_id, tuple(status))

@@ -103,10 +103,12 @@ class MonitorNode(Node):
             (DiagnosticArray, cv.REDUCTION_TOPIC, self.on_reduction, cv.STATE_QOS, None),
             (MarkerArray, cv.ARENA_TOPIC, self.on_arena, cv.ARENA_QOS, self.hot),
             (PoseStamped, cv.POSE_TOPIC, self.on_pose, cv.STATE_SUBSCRIPTION_QOS, self.hot),
-            (LaserScan, cv.SCAN_SAMPLED_TOPIC, self.on_scan, cv.STATE_SUBSCRIPTION_QOS, self.hot),
         )
         for msg_type, topic, callback, qos, group in subscriptions:
             self.create_subscription(msg_type, topic, callback, qos, callback_group=group)
+        # Serialized: the beam count is read from the message before its beams, so a 10^6-beam scan costs O(1).
+        self.create_subscription(LaserScan, cv.SCAN_SAMPLED_TOPIC, self.on_scan, cv.STATE_SUBSCRIPTION_QOS,
+                                 callback_group=self.hot, raw=True)
         self.diagnostics = self.create_publisher(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, cv.DIAGNOSTICS_QOS)
         self.create_timer(1.0, self.on_second)
         target = recording_path or "no file"
@@ -196,7 +198,7 @@ class MonitorNode(Node):
         else:
             self.pending = pose
 
-    def on_scan(self, msg: LaserScan) -> None:
+    def on_scan(self, msg: bytes) -> None:
         scan = self.decoded(cv.SCAN_SAMPLED_TOPIC, cv.decode_scan, msg)
         if scan is None:
             return

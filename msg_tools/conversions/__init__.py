@@ -36,6 +36,7 @@ from msg_tools.conversions.reports import (
 from msg_tools.conversions.reset import MAX_SEED, decode_reset, encode_reset
 from msg_tools.conversions.scan import (
     MAX_BEAMS,
+    MAX_RING_BEAMS,
     Goal,
     Scan,
     beam_angles,
@@ -126,6 +127,7 @@ __all__ = [
     "GOAL_TOPIC",
     "MAX_BEAMS",
     "MAX_COUNT",
+    "MAX_RING_BEAMS",
     "MAX_SEED",
     "MAX_STAMP_NS",
     "OUTCOMES",

@@ -35,6 +35,9 @@ from msg_tools.conversions.topics import ROBOT_FRAME
 _ANGLE_TOLERANCE = 1e-4
 MAX_BEAMS = 65_536
 """Most beams a scan may have (a 0.01° lidar has 36,000): a larger one is refused before its beams are read."""
+MAX_RING_BEAMS = 4096
+"""Most beams the simulator's ring scan has (the top of its ``num_rays`` range): :func:`decode_scan` refuses a larger
+one from its count, before any check reads its beams or a reader keeps it."""
 _NO_INTENSITIES = np.zeros(0, dtype=np.float32)
 
 
@@ -169,12 +172,14 @@ def decode_laser_scan(msg: LaserScan | bytes | cdr.ScanFields) -> Scan:
 
 def decode_scan(msg: LaserScan | bytes | cdr.ScanFields, expected_beams: int | None = None) -> Scan:
     """The simulator's ring scan (message, serialized, or its :func:`scan_fields`) as a :class:`Scan`:
-    :func:`decode_laser_scan` after the checks of a scan the simulator sent (module docstring). A beam count other
-    than ``expected_beams`` (when given), an intensity count other than 0 or K, a non-finite ``angle_max`` or one
-    that is not ``angle_min + (K-1)·angle_increment`` (within 1e-4 rad), or what :func:`decode_laser_scan` refuses
-    -> FuzzyQError."""
+    :func:`decode_laser_scan` after the checks of a scan the simulator sent (module docstring). More than
+    :data:`MAX_RING_BEAMS` beams, a beam count other than ``expected_beams`` (when given), an intensity count other
+    than 0 or K, a non-finite ``angle_max`` or one that is not ``angle_min + (K-1)·angle_increment`` (within 1e-4
+    rad), or what :func:`decode_laser_scan` refuses -> FuzzyQError."""
     fields = scan_fields(msg)
     beams = fields.ranges.size
+    if beams > MAX_RING_BEAMS:
+        raise FuzzyQError(f"scan has {beams} beams, the simulator's ring scan at most {MAX_RING_BEAMS}")
     if expected_beams is not None and beams != expected_beams:
         raise FuzzyQError(f"scan has {beams} beams, expected {expected_beams}")
     if fields.intensities.size not in (0, beams):

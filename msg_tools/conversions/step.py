@@ -63,13 +63,17 @@ _STEP_KEYS = ("episode", "step", "reward", "terminated", "truncated")
 
 def decode_step(msg: DiagnosticArray | bytes) -> StepStatus:
     """The ``/fuzzy_q/step`` DiagnosticArray (message or serialized) as a :class:`StepStatus`; malformed ->
-    FuzzyQError."""
+    FuzzyQError. A step is one status of its five values: in the serialized form an array of more statuses, or a
+    status of more values, is refused from its count before any of them is read (a 960 KB array of 30,000 statuses
+    costs what a step costs, not 0.66 s of the learner's CPU)."""
     if isinstance(msg, bytes):
-        msg = cdr.read_diagnostic_array(msg)
+        msg = cdr.read_diagnostic_array(msg, max_statuses=1, max_values=len(_STEP_KEYS))
         stamp_ns = parts_to_ns(msg.stamp_sec, msg.stamp_nanosec)
     else:
         stamp_ns = stamp_to_ns(msg.header.stamp)
     status = single_status(msg, STEP_STATUS_NAME)
+    if len(status.values) > len(_STEP_KEYS):
+        raise FuzzyQError(f"a step status has the values {', '.join(_STEP_KEYS)}, got {len(status.values)} values")
     if status.message not in OUTCOMES:
         raise FuzzyQError(f"step outcome must be one of {', '.join(OUTCOMES)}, got {shown(status.message)}")
     values = values_of(status, _STEP_KEYS)
