@@ -59,3 +59,26 @@ def test_a_form_the_design_cannot_learn_in_is_refused_before_any_node_starts(
     result = fuzzy_q("train", "--out", tmp_path / "run", *args)
     assert result.returncode == 2 and message in result.stderr, result.stderr
     assert "Traceback" not in result.stderr and not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("status", ["interrupted", "terminated", "failed"])
+def test_a_run_that_ends_before_its_counters_settle_judges_no_transitions(status: str) -> None:
+    """An interrupted or terminated run reported ``transitions_match: false`` from the sim's and the learner's last
+    reports, of different instants with steps in flight: unsettled counters leave it null with the reason; settled
+    ones (the learner's budget and two sim reports since) judge it."""
+    from fuzzy_q_ros.cli.commands.train import summarise
+    from fuzzy_q_ros.orchestration.graph_run import RunRecord
+
+    args = build_parser().parse_args(["train", "--steps", "100"])
+    record = RunRecord(status=status)
+    record.on_counters("sim_node", {"steps": 60})
+    record.on_counters("learner_node", {"transitions": 58, "global_step": 58})
+    summary = summarise(args, {}, record, 1.0, 100)
+    assert summary["transitions_match"] is None
+    assert f"the run ended {status} before the counters settled" in summary["transitions_match_unknown"]
+    settled = RunRecord(status="complete")
+    settled.on_counters("learner_node", {"transitions": 100, "global_step": 100, "budget_reached": 1})
+    for _ in range(2):
+        settled.on_counters("sim_node", {"steps": 100})
+    summary = summarise(args, {}, settled, 1.0, 100)
+    assert summary["transitions_match"] is True and summary["transitions_match_unknown"] is None

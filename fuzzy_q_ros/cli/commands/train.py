@@ -292,6 +292,7 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
     training_steps = (curve[-1]["global_step"] - curve[0]["global_step"]) if len(curve) > 1 else 0
     steps_done = learner.get("global_step", record.segment_start.global_step) - record.start.global_step
     unit, done = ("steps", steps_done) if steps else ("episodes", len(curve))
+    settled = record.done()
     summary: dict[str, Any] = {
         "status": record.status,
         "error": record.error,
@@ -320,7 +321,10 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
         "decision_latency_ms_p99": learner.get("decision_latency_us_p99", math.nan) / 1000.0,
         "cpu_us_per_step": record.cpu_us_per_step(),
         "cpu_placement": {name: sorted(cpus) for name, cpus in record.placement.items()} or None,
-        "transitions_match": bool(sim) and sim.get("steps") == learner.get("transitions"),
+        "transitions_match": (bool(sim) and sim.get("steps") == learner.get("transitions")) if settled else None,
+        "transitions_match_unknown": None if settled else (
+            f"the run ended {record.status} before the counters settled (the sim's and the learner's last reports "
+            "are of different instants, with steps in flight between them)"),
         "episodes_missed_by_cli": missing,
         "counters": record.counters,
         "stability": stability(windowed) if (windowed := windowed_curve(curve, STABILITY_WINDOW)) else None,
