@@ -3,13 +3,15 @@
 rclpy's :class:`~rclpy.executors.SingleThreadedExecutor` rebuilds a wait set of every entity of the node (each
 subscription, timer, parameter service and QoS event handler) for every callback it runs, wraps each callback in a
 task and wakes itself once more per callback through its guard condition: most of the CPU of a node that handles
-three small messages per step. :func:`spin` instead waits on one wait
-set made once and refilled with handles, and takes and dispatches every ready message of the hot subscriptions in one
-wake-up. The same wait set also holds the node's other subscriptions, timers, services and clients; only when one of
-them is ready (a timer due, a ``ros2 param`` request, a rare message), and otherwise every ``housekeeping_period``
-seconds (QoS event handlers, guard conditions), a ``SingleThreadedExecutor`` runs every ready callback of the node.
-Such a run is expensive (the executor collects every entity of the node twice), so the period is a second, long
-against a lockstep step; a QoS event is then handled within a second.
+three small messages per step. :func:`spin` instead waits on one wait set made once and refilled with handles, and
+takes and dispatches one message of every ready hot subscription per wake-up: a subscription with more messages
+queued is ready again at once (rmw wait sets report unread data), so the loop never pays for the empty take that
+draining a queue ends with (one per ready subscription, about a third of the loop's CPU in lockstep, where each
+topic carries one message per step). The same wait set also holds the node's other subscriptions, timers, services
+and clients; only when one of them is ready (a timer due, a ``ros2 param`` request, a rare message), and otherwise
+every ``housekeeping_period`` seconds (QoS event handlers, guard conditions), a ``SingleThreadedExecutor`` runs
+every ready callback of the node. Such a run is expensive (the executor collects every entity of the node twice), so
+the period is a second, long against a lockstep step; a QoS event is then handled within a second.
 
 A node marks its hot subscriptions by creating them in a :class:`HotCallbackGroup`. Under any ordinary executor the
 group behaves like a reentrant one and the node works as usual (in-process tests spin nodes that way); :func:`spin`
@@ -91,6 +93,7 @@ def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSE
     executor.add_node(node)
     sigint = SignalHandlerGuardCondition(context=context)
     entries = [(sub.handle, sub.handle.pointer, sub.msg_type, sub.raw, sub.callback) for sub in hot]
+    hot_handles = [entry[0] for entry in entries]
     period_ns = round(housekeeping_period * 1e9)
     clock_ns = time.monotonic_ns
     wait_set = None
@@ -113,10 +116,11 @@ def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSE
                         wait_set.destroy_when_not_in_use()
                     wait_set = _rclpy.WaitSet(len(hot) + len(others), 1, *shape[1:], 0, context.handle)
             wait_set.clear_entities()
-            for handle, *_ in entries:
-                wait_set.add_subscription(handle)
+            add_subscription = wait_set.add_subscription
+            for handle in hot_handles:
+                add_subscription(handle)
             for handle in others:
-                wait_set.add_subscription(handle)
+                add_subscription(handle)
             for handle in timers:
                 wait_set.add_timer(handle)
             for handle in clients:
@@ -126,15 +130,16 @@ def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSE
             wait_set.add_guard_condition(sigint.handle)
             wait_set.wait(max(0, next_housekeeping - clock_ns()))
             ready = wait_set.get_ready_entities("subscription")
+            hot_ready = 0
             for handle, pointer, msg_type, raw, callback in entries:
                 if pointer in ready:
+                    hot_ready += 1
                     taken = handle.take_message(msg_type, raw)
-                    while taken is not None:
+                    if taken is not None:
                         callback(taken[0])
-                        taken = handle.take_message(msg_type, raw)
-            if (len(ready) > sum(pointer in ready for _, pointer, *_ in entries)
-                    or wait_set.get_ready_entities("timer") or wait_set.get_ready_entities("service")
-                    or wait_set.get_ready_entities("client")):
+            if (len(ready) > hot_ready or (timers and wait_set.get_ready_entities("timer"))
+                    or (services and wait_set.get_ready_entities("service"))
+                    or (clients and wait_set.get_ready_entities("client"))):
                 next_housekeeping = 0
     except KeyboardInterrupt:
         await_signal_thread(context)

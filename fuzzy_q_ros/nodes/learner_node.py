@@ -45,7 +45,6 @@ undeclared one, stops the node at start-up with a message naming it (exit status
 
 from __future__ import annotations
 
-import functools
 import time
 from collections import Counter, deque
 from collections.abc import Callable
@@ -66,7 +65,7 @@ from fuzzy_q_ros.navigation.lifecycle import (
     learner_node_parameters,
     learner_options,
 )
-from fuzzy_q_ros.nodes.step_inputs import PendingStep, UnusableMessageError, decode_goal, decode_scan, decode_status
+from fuzzy_q_ros.nodes.step_inputs import PendingStep, ScanDecoder, UnusableMessageError, decode_goal, decode_status
 from msg_tools import conversions as cv
 from msg_tools import hot_path, rejections
 from msg_tools.parameters import declare_all
@@ -74,6 +73,8 @@ from msg_tools.parameters import declare_all
 NODE_NAME = "learner_node"
 MATCH_POLL_S = 0.01
 ZERO = (0.0, 0.0, 0.0)
+_RECEIVED = {topic: f"received {topic}" for topic in (cv.SCAN_TOPIC, cv.GOAL_TOPIC, cv.STEP_TOPIC)}
+"""The counter of each step topic's messages taken (its key built once, not per message)."""
 RESYNC_AFTER_S = 1.0
 """Wall time without a processed step after which the learner resynchronises on a complete later step (checked at
 the diagnostics rate); long against a lockstep step, so a forged later step is never answered while the sim runs."""
@@ -93,7 +94,7 @@ class LearnerNode(Node):
             raise FuzzyQError(f"parameter {str(error).removeprefix('StateDesign.').removeprefix('FQLConfig.')}") \
                 from None
         self.settings = settings
-        self._decode_scan = functools.partial(decode_scan, beams=settings.num_rays)
+        self._decode_scan = ScanDecoder(settings.num_rays)
         self.agent = self.lifecycle.agent
         self.pending: dict[int, PendingStep] = {}
         self.last_stamp = -1
@@ -153,7 +154,7 @@ class LearnerNode(Node):
         """Decode one message and file it (:meth:`arrive`), or reject it: ``malformed`` for a message that does not
         decode, the :class:`UnusableMessageError` reason for one that decodes but is unusable."""
         began = time.perf_counter()
-        self.counters[f"received {topic}"] += 1
+        self.counters[_RECEIVED[topic]] += 1
         try:
             item = decode(msg)
         except UnusableMessageError as rejected:
