@@ -526,6 +526,7 @@ def _continue(learner: FuzzyQLearner, value_function: object) -> FuzzyQLearner:
     """A learner on ``value_function`` that continues ``learner``'s run (configuration, generator, counters)."""
     continued = FuzzyQLearner(value_function, learner.config, learner.rng)
     continued.episode, continued.global_step = learner.episode, learner.global_step
+    continued.replay_buffer, continued.replay_rng = learner.replay_buffer, learner.replay_rng
     return continued
 
 

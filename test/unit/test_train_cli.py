@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from fuzzy_q_ros.cli.commands.train import DESIGN_PARAMETERS, node_parameters
+from fuzzy_q_ros.cli.commands.train import DESIGN_PARAMETERS, check_form, node_parameters
 from fuzzy_q_ros.cli.main import build_parser
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig
+from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.defaults import ADAPTIVE_MAX_PARAMETERS
 from fuzzy_q_ros.navigation.designs import RECIPES, design_named
 from fuzzy_q_ros.navigation.lifecycle import RECIPE_PARAMETERS, learner_node_parameters, learner_options
@@ -82,3 +83,13 @@ def test_a_run_that_ends_before_its_counters_settle_judges_no_transitions(status
         settled.on_counters("sim_node", {"steps": 100})
     summary = summarise(args, {}, settled, 1.0, 100)
     assert summary["transitions_match"] is True and summary["transitions_match_unknown"] is None
+
+
+def test_replay_options_reach_the_learner_and_a_resume_keeps_its_own() -> None:
+    assert {key: value for key, value in learner("--replay-ratio", "4", "--replay-capacity", "5000").items()
+            if key.startswith("replay")} == {"replay_ratio": 4, "replay_capacity": 5000}
+    assert not {key for key in learner() if key.startswith("replay")}, "the node's defaults (no replay) otherwise"
+    assert learner_options(learner("--replay-ratio", "4")).fql.replay_ratio == 4
+    parsed = build_parser().parse_args(["train", "--resume", "x.npz", "--replay-ratio", "2", "--episodes", "3"])
+    with pytest.raises(FuzzyQError, match="--replay-ratio: a resumed run keeps its checkpoint's hyper-parameters"):
+        check_form(parsed)

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from fuzzy_q_ros.cli.jsonout import print_json, stdout_to_stderr
+from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.defaults import (
     ADAPTIVE_MAX_PARAMETERS,
@@ -136,6 +137,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-parameters", type=_positive,
                         help="reduced_adaptive with --growth-threshold: stored-size budget of rank growth (default "
                              f"{ADAPTIVE_MAX_PARAMETERS:,})")
+    parser.add_argument("--replay-ratio", type=_non_negative, metavar="K",
+                        help="replay K transitions from the learner's buffer after each learning step (eq. 7, current "
+                             f"step sizes, no visit counted; default {FQLConfig.replay_ratio}: no replay)")
+    parser.add_argument("--replay-capacity", type=_positive, metavar="N",
+                        help=f"transitions the replay buffer holds (default {FQLConfig.replay_capacity:,})")
     parser.add_argument("--live-viewer", action="store_true",
                         help="also serve a rerun web viewer on http://127.0.0.1:9090 during training")
     parser.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS",
@@ -177,6 +183,11 @@ def check_form(args: argparse.Namespace) -> None:
         raise FuzzyQError("--growth-threshold: ranks grow only with --rule-base reduced_adaptive")
     if args.growth_threshold is not None and not args.growth_threshold > 0:
         raise FuzzyQError(f"--growth-threshold must be > 0, got {args.growth_threshold:g}")
+    replay = [f"--{name.replace('_', '-')}" for name in ("replay_ratio", "replay_capacity")
+              if getattr(args, name) is not None]
+    if replay and args.resume is not None:
+        raise FuzzyQError(f"{' and '.join(replay)}: a resumed run keeps its checkpoint's hyper-parameters; train anew "
+                          "to change them")
     if args.max_parameters is not None and args.growth_threshold is None:
         raise FuzzyQError("--max-parameters: a budget of rank growth needs --growth-threshold")
 
@@ -242,6 +253,9 @@ def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> d
         learner["growth_threshold"] = float(args.growth_threshold)
     if args.max_parameters is not None:
         learner["max_parameters"] = args.max_parameters
+    for name in ("replay_ratio", "replay_capacity"):
+        if getattr(args, name) is not None:
+            learner[name] = getattr(args, name)
     return {
         "sim_node": {"mode": "lockstep", **preset, "seed": args.seed, "layout": args.layout,
                      "obstacle_count": args.obstacles},
