@@ -23,6 +23,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from fuzzy_q_ros.errors import FuzzyQError
+from msg_tools.conversions.scan import MAX_RING_BEAMS
 
 INT64_MAX = 2**63 - 1
 COUNT_MAX = 2**62
@@ -188,15 +189,16 @@ RANGES: dict[str, dict[str, Range]] = {
         "obstacle_size_min": _LENGTH, "obstacle_size_max": _LENGTH, "box_fraction": _RATIO, "min_gap": _LENGTH,
         "clearance": Range(0.0, 1e3), "min_start_goal_distance": Range(0.0, 1e3), "robot_radius": _LENGTH,
         "control_period": Range(1e-4, 60.0), "max_speed": Range(1e-3, 1e3), "max_yaw_rate": Range(0.0, 1e3),
-        "goal_radius": _LENGTH, "step_limit": Range(1, 10**7), "num_rays": Range(1, 4096), "ray_range": _LENGTH,
-        "ray_range_min": Range(0.0, 1e3),
+        "goal_radius": _LENGTH, "step_limit": Range(1, 10**7), "num_rays": Range(1, MAX_RING_BEAMS),
+        "ray_range": _LENGTH, "ray_range_min": Range(0.0, 1e3),
         "ray_noise_std": Range(0.0, 1e3), "reward_goal": Range(-1e3, 1e3), "reward_collision": Range(-1e3, 1e3),
         "progress_weight": Range(-1e3, 1e3), "step_cost": Range(-1e3, 1e3), "sweep_spacing": Range(1e-3, 1e3),
         "seed": Range(0, INT64_MAX),
     },
     "learner_node": {
         "checkpoint_every_episodes": Range(0, COUNT_MAX), "checkpoint_every_seconds": Range(0.0, 1e9),
-        "reduce_every_episodes": Range(0, COUNT_MAX), "num_rays": Range(1, 4096), "pairing_window": Range(1, 4096),
+        "reduce_every_episodes": Range(0, COUNT_MAX), "num_rays": Range(1, MAX_RING_BEAMS),
+        "pairing_window": Range(1, 4096),
         "latency_window": Range(1, 10**7), "rolling_window": Range(1, 10**7), "episode_subscribers": Range(0, 1024),
         "max_steps": Range(0, COUNT_MAX), "max_episodes": Range(0, COUNT_MAX), "max_seconds": Range(0.0, 1e12),
         "reduce_after_steps": Range(0, COUNT_MAX), "growth_threshold": Range(0.0, 1e12),

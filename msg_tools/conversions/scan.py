@@ -36,8 +36,9 @@ _ANGLE_TOLERANCE = 1e-4
 MAX_BEAMS = 65_536
 """Most beams a scan may have (a 0.01° lidar has 36,000): a larger one is refused before its beams are read."""
 MAX_RING_BEAMS = 4096
-"""Most beams the simulator's ring scan has (the top of its ``num_rays`` range): :func:`decode_scan` refuses a larger
-one from its count, before any check reads its beams or a reader keeps it."""
+"""Most beams the simulator's ring scan has (the top of the sim's and the learner's ``num_rays`` range,
+:mod:`msg_tools.parameters`): :func:`decode_scan` refuses a larger one from its count, before any check reads its
+beams or a reader keeps it."""
 _NO_INTENSITIES = np.zeros(0, dtype=np.float32)
 
 
