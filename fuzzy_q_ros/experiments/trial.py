@@ -18,7 +18,8 @@ A sweep specification (YAML or a mapping) names the parameters of every trial::
 
 Parameters: ``learner`` (``full``, ``reduced``, ``scratch``, or a peer: ``dqn``, ``ppo``, ``td3``), ``observation`` and
 ``wall_seconds`` (peers), ``steps``, ``layout``, ``obstacles``, ``ranks``,
-``eval_episodes``, ``eval_seed``, ``design.<field>`` (a :class:`~fuzzy_q_ros.navigation.state.StateDesign` field),
+``eval_episodes``, ``eval_seed``, ``held_out_every`` (a fuzzy learner's held-out curve), ``design.<field>`` (a
+:class:`~fuzzy_q_ros.navigation.state.StateDesign` field),
 ``hyper.<field>`` (an :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig` field, over
 :func:`~fuzzy_q_ros.navigation.defaults.learner_config`; of a peer, one of
 :data:`~fuzzy_q_ros.experiments.peer_settings.TUNABLE` over its RL Baselines3 Zoo entry).
@@ -36,7 +37,7 @@ import math
 import os
 import socket
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,8 +58,9 @@ from fuzzy_q_ros.navigation.defaults import (
     learner_config,
 )
 from fuzzy_q_ros.navigation.designs import full_consequents
-from fuzzy_q_ros.navigation.evaluation import evaluate
+from fuzzy_q_ros.navigation.evaluation import evaluate, greedy_success
 from fuzzy_q_ros.navigation.lifecycle import check_ranks, refuse_unholdable
+from fuzzy_q_ros.navigation.metrics import steps_to
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import TrainConfig, train
 from fuzzy_q_ros.reduction.hosvd import reduce_rule_base
@@ -66,6 +68,8 @@ from fuzzy_q_ros.task import LAYOUTS, OBSTACLE_COUNT
 from sim_node.world_config import WorldConfig
 
 LEARNERS = TRIAL_LEARNERS + PEERS
+HELD_OUT_EPISODES = 200
+"""Held-out worlds of each point of a trial's held-out curve (at most its ``eval_episodes``): ±3 points at 90 %."""
 CURVE_POINTS = 50
 """Learning-curve points a result keeps (evenly spaced over the run)."""
 TRIAL_CURVE_EVERY = 5
@@ -110,6 +114,10 @@ class Trial:
     hyper: Mapping[str, Any] = field(default_factory=dict)
     """:class:`FQLConfig` fields over :func:`learner_config` (steps, seed); of a peer, its hyper-parameters over its
     zoo entry (:func:`~fuzzy_q_ros.experiments.peer_settings.checked_overrides`)."""
+    held_out_every: int = 0
+    """A fuzzy learner's held-out learning curve: its greedy success on the first :data:`HELD_OUT_EPISODES` of the
+    trial's evaluation worlds every this many learning steps (0: none; left out of the trial's parameters, so that
+    the trials without it keep their ids)."""
 
     def __post_init__(self) -> None:
         if self.learner not in LEARNERS:
@@ -121,7 +129,7 @@ class Trial:
             raise FuzzyQError(f"wall_seconds must be a finite number >= 0, got {self.wall_seconds!r}")
         if self.layout not in LAYOUTS:
             raise FuzzyQError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
-        for name in ("seed", "obstacles", "eval_seed"):
+        for name in ("seed", "obstacles", "eval_seed", "held_out_every"):
             _integer(name, getattr(self, name), 0)
         for name, most in (("steps", MAX_TRIAL_STEPS), ("eval_episodes", MAX_EVAL_EPISODES)):
             _integer(name, getattr(self, name), 1)
@@ -138,6 +146,9 @@ class Trial:
         if self.learner in ("reduced", "scratch"):
             check_ranks(self.ranks, design, "ranks")
         if self.learner in PEERS:
+            if self.held_out_every:
+                raise FuzzyQError(f"learner {self.learner}: held_out_every measures a fuzzy learner's curve; a peer's "
+                                  "is not measured")
             if self.design or self.ranks != DEFAULT_RANKS:
                 raise FuzzyQError(f"learner {self.learner} is a peer on the env's default features: it takes no "
                                   "design.<field> and no ranks")
@@ -164,6 +175,8 @@ class Trial:
         """Every parameter as JSON-able values (``ranks`` a list)."""
         values = dataclasses.asdict(self)
         values["ranks"] = list(self.ranks)
+        if not self.held_out_every:
+            del values["held_out_every"]
         return values
 
     @property
@@ -198,6 +211,11 @@ class TrialResult:
     """(global step, rolling training success) at up to :data:`CURVE_POINTS` points."""
     host: str
     worker_pid: int
+    held_out_curve: list[tuple[int, float]] = field(default_factory=list)
+    """(learning steps, held-out greedy success) every ``held_out_every`` steps (a fuzzy learner's; [] otherwise)."""
+    steps_to_90: int | None = None
+    """Learning steps of the held-out curve's first point at or above 90 % (None: none)."""
+    steps_to_95: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -220,10 +238,13 @@ def run_trial(trial: Trial) -> TrialResult:
     design = trial.state_design()
     form = ({"rule_base": "reduced_adaptive", "parameters": {"reduction_ranks": trial.ranks, **trial.hyper}}
             if trial.learner == "scratch" else {"fql": trial.fql()})
+    held_out = _HeldOut(greedy_success(min(trial.eval_episodes, HELD_OUT_EPISODES), trial.eval_seed,
+                                       layout=trial.layout, obstacles=trial.obstacles, world=world, design=design))
     cpu_began = time.process_time()
     trained = train(TrainConfig(steps=trial.steps, seed=trial.seed, world=world, design=design,
-                                curve_every=TRIAL_CURVE_EVERY, **form))
-    train_cpu_seconds = time.process_time() - cpu_began
+                                curve_every=TRIAL_CURVE_EVERY, held_out_every=trial.held_out_every, **form),
+                    held_out=held_out)
+    train_cpu_seconds = time.process_time() - cpu_began - held_out.cpu_seconds
     learner = trained.learner
     if trial.learner == "reduced":
         rule_base = learner.value_function
@@ -236,8 +257,24 @@ def run_trial(trial: Trial) -> TrialResult:
                       world=world, design=design)
     curve = _thinned([(int(point["global_step"]), float(point["success_rate"])) for point in trained.curve])
     return TrialResult(trial.trial_id, trial.parameters(), result.success_rate, result.collision_rate,
-                       result.timeout_rate, int(stored), trained.steps, trained.episodes, trained.seconds,
-                       train_cpu_seconds, time.perf_counter() - began, curve, socket.gethostname(), os.getpid())
+                       result.timeout_rate, int(stored), trained.steps, trained.episodes,
+                       trained.seconds - held_out.seconds, train_cpu_seconds, time.perf_counter() - began, curve,
+                       socket.gethostname(), os.getpid(), trained.held_out, steps_to(trained.held_out, 0.9),
+                       steps_to(trained.held_out, 0.95))
+
+
+class _HeldOut:
+    """A held-out measure that keeps the wall and CPU time it took, so that a trial's training times leave it out."""
+
+    def __init__(self, measure: Callable[[FuzzyQLearner], float]) -> None:
+        self.measure, self.seconds, self.cpu_seconds = measure, 0.0, 0.0
+
+    def __call__(self, learner: FuzzyQLearner) -> float:
+        began, cpu_began = time.perf_counter(), time.process_time()
+        success = self.measure(learner)
+        self.seconds += time.perf_counter() - began
+        self.cpu_seconds += time.process_time() - cpu_began
+        return success
 
 
 def _thinned(curve: list[tuple[int, float]]) -> list[tuple[int, float]]:

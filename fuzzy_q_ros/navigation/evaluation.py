@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -85,3 +86,18 @@ def robot_settings(robot: str) -> tuple[WorldConfig, StateDesign]:
     (:func:`~fuzzy_q_ros.navigation.defaults.robot_design`) of ``robot``."""
     world = robot_world(robot)
     return world, robot_design(world)
+
+
+def greedy_success(episodes: int, seed: int = EVAL_SEED, *, layout: str = "random", obstacles: int = OBSTACLE_COUNT,
+                   world: WorldConfig | None = None,
+                   design: StateDesign | None = None) -> Callable[[FuzzyQLearner], float]:
+    """A measure of a learner during training: the greedy success of a snapshot of it (the same value function, its
+    own counters) on the ``episodes`` held-out worlds of seeds ``seed`` … (:func:`evaluate`), leaving the learner, its
+    counters and its generators as they were."""
+
+    def measure(learner: FuzzyQLearner) -> float:
+        snapshot = FuzzyQLearner(learner.value_function, learner.config)
+        return evaluate(snapshot, episodes, seed, layout=layout, obstacles=obstacles, world=world,
+                        design=design).success_rate
+
+    return measure

@@ -65,3 +65,9 @@ def windowed_curve(episodes: Sequence[Mapping[str, Any]], window: int) -> list[d
             for i in range(window - 1, len(episodes))]
 
 
+
+
+def steps_to(curve: Sequence[tuple[int, float]], level: float) -> int | None:
+    """The learning steps of the first point of a held-out ``curve`` ((steps, success) in order) at or above
+    ``level``; None when it never gets there."""
+    return next((int(steps) for steps, success in curve if success >= level), None)

@@ -73,6 +73,9 @@ class TrainConfig:
     """Episodes of the rolling rates in the learning curve."""
     curve_every: int = CURVE_EVERY
     """Record a learning-curve point every this many episodes."""
+    held_out_every: int = 0
+    """Measure the greedy policy on held-out worlds at the first episode end after every this many learning steps
+    (``train``'s ``held_out``; 0: never)."""
 
 
 @dataclass
@@ -85,6 +88,8 @@ class TrainResult:
     steps: int
     seconds: float
     totals: dict[str, int]
+    held_out: list[tuple[int, float]] = field(default_factory=list)
+    """(learning steps, held-out greedy success) every ``held_out_every`` steps (:class:`TrainConfig`)."""
 
     @property
     def steps_per_second(self) -> float:
@@ -92,11 +97,14 @@ class TrainResult:
 
 
 def train(config: TrainConfig, learner: FuzzyQLearner | None = None,
-          progress: Callable[[dict[str, float]], None] | None = None) -> TrainResult:
+          progress: Callable[[dict[str, float]], None] | None = None,
+          held_out: Callable[[FuzzyQLearner], float] | None = None) -> TrainResult:
     """Train (or continue training ``learner``) in-process for ``config.steps`` steps; see :class:`TrainConfig`.
     Without ``learner`` the learner and the life of its rule base are the learner node's
     (:class:`~fuzzy_q_ros.navigation.lifecycle.RuleBaseLifecycle` from the same options), so the graph and this
-    loop learn the same rule base from the same seed."""
+    loop learn the same rule base from the same seed. ``held_out`` measures the learner (e.g.
+    :func:`~fuzzy_q_ros.navigation.evaluation.greedy_success` on held-out worlds) every ``held_out_every`` steps;
+    it must leave the learner as it found it (it is given the learner itself, between episodes)."""
     world_config = dataclasses.replace(config.world, seed=config.seed)
     lifecycle = None
     if learner is None:
@@ -109,6 +117,7 @@ def train(config: TrainConfig, learner: FuzzyQLearner | None = None,
         agent = NavigationAgent(learner, config.design, learn=True)
     stats = EpisodeStats(config.window)
     curve: list[dict[str, float]] = []
+    measured: list[tuple[int, float]] = []
     learner = agent.learner
     start_steps, episodes = learner.global_step, 0
     began = time.perf_counter()
@@ -120,6 +129,9 @@ def train(config: TrainConfig, learner: FuzzyQLearner | None = None,
             learner = agent.learner
             stats.add(outcome)
             episodes += 1
+            done = learner.global_step - start_steps
+            if held_out is not None and config.held_out_every and done >= (len(measured) + 1) * config.held_out_every:
+                measured.append((done, held_out(learner)))
             if episodes % config.curve_every == 0:
                 point = {"episode": episodes, "global_step": learner.global_step, "epsilon": learner.epsilon,
                          **stats.rates()}
@@ -127,4 +139,5 @@ def train(config: TrainConfig, learner: FuzzyQLearner | None = None,
                 if progress is not None:
                     progress(point)
     seconds = time.perf_counter() - began
-    return TrainResult(learner, curve, episodes, learner.global_step - start_steps, seconds, dict(stats.totals))
+    return TrainResult(learner, curve, episodes, learner.global_step - start_steps, seconds, dict(stats.totals),
+                       measured)

@@ -10,8 +10,8 @@ from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.agent import NavigationAgent
 from fuzzy_q_ros.navigation.defaults import learner_config
-from fuzzy_q_ros.navigation.evaluation import evaluate
-from fuzzy_q_ros.navigation.metrics import EpisodeStats, stability, windowed_curve
+from fuzzy_q_ros.navigation.evaluation import evaluate, greedy_success
+from fuzzy_q_ros.navigation.metrics import EpisodeStats, stability, steps_to, windowed_curve
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.training import TrainConfig, run_episode, train
 from sim_node.world import World, WorldConfig
@@ -106,3 +106,27 @@ def test_windowed_curve_and_stability_judge_consecutive_episodes() -> None:
     assert windowed_curve(episodes[:3], 4) == []
     with pytest.raises(FuzzyQError, match="window"):
         windowed_curve(episodes, 0)
+
+
+def test_a_held_out_curve_is_measured_without_changing_what_is_learned() -> None:
+    """Every ``held_out_every`` steps a greedy snapshot is measured on held-out worlds; the training run learns the
+    same rule base, counters and generator states as without the measure."""
+    config = TrainConfig(steps=1200, seed=2, held_out_every=400)
+    measure = greedy_success(5, 900_000)
+    plain, measured = train(config), train(config, held_out=measure)
+    assert np.array_equal(plain.learner.value_function.q, measured.learner.value_function.q)
+    assert (plain.learner.global_step, plain.learner.episode) == (measured.learner.global_step,
+                                                                   measured.learner.episode)
+    assert plain.learner.rng.bit_generator.state == measured.learner.rng.bit_generator.state
+    assert plain.held_out == [], "no measure, no curve"
+    assert len(measured.held_out) == 3 and all(400 * (k + 1) <= steps < 400 * (k + 1) + 201
+                                               for k, (steps, _) in enumerate(measured.held_out)), \
+        "one point at the first episode end after each 400 steps (an episode is at most 200 steps)"
+    final = measure(measured.learner)
+    assert measured.held_out[-1][1] == final, "the last point is the greedy success of the final learner"
+    assert all(0.0 <= success <= 1.0 for _, success in measured.held_out)
+
+
+def test_steps_to_a_level_reads_the_first_point_at_or_above_it() -> None:
+    curve = [(10_000, 0.5), (20_000, 0.91), (30_000, 0.88), (40_000, 0.96)]
+    assert (steps_to(curve, 0.9), steps_to(curve, 0.95), steps_to(curve, 0.99)) == (20_000, 40_000, None)

@@ -122,6 +122,23 @@ def test_one_trial_of_each_learner_trains_reduces_and_evaluates() -> None:
         assert result.train_cpu_seconds > 0.0
 
 
+def test_a_held_out_curve_is_measured_when_asked_and_changes_no_other_trial() -> None:
+    plain = Trial(steps=400, eval_episodes=6, seed=1, learner="scratch")
+    curved = Trial(steps=400, eval_episodes=6, seed=1, learner="scratch", held_out_every=200)
+    assert "held_out_every" not in plain.parameters(), "a trial without a curve keeps the id it always had"
+    assert curved.parameters()["held_out_every"] == 200 and curved.trial_id != plain.trial_id
+    without, measured = run_trial(plain), run_trial(curved)
+    assert without.held_out_curve == [] and without.steps_to_90 is None
+    steps = [point[0] for point in measured.held_out_curve]
+    assert len(steps) == 2 and 200 <= steps[0] < 400 <= steps[1], "a point after each 200 steps"
+    assert measured.held_out_curve[-1][1] == measured.success_rate, "the last point is the final learner on the " \
+                                                                    "same held-out worlds"
+    assert (measured.success_rate, measured.learned_steps) == (without.success_rate, without.learned_steps), \
+        "measuring the curve changes nothing the trial learns"
+    with pytest.raises(FuzzyQError, match="a peer's is not measured"):
+        Trial(learner="td3", held_out_every=100)
+
+
 def test_the_scratch_learner_takes_no_design() -> None:
     with pytest.raises(FuzzyQError, match="takes no design"):
         Trial(learner="scratch", design={"sectors": 6})
