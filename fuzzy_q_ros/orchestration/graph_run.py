@@ -22,6 +22,12 @@ dead pair learned after the checkpoint is lost: its episode reports are taken of
 kept in :attr:`RunRecord.events`. A node that exits with status 2 refused its parameters and would refuse them again:
 it ends the run at once.
 
+The graph owns its domain before it starts: the domain lock keeps other fuzzy_q runs away, and a ROS 2 process that
+takes no lock is looked for (:func:`~fuzzy_q_ros.orchestration.private_node.owned_private_node`, the nodes
+discovered within 3.5 s); when there is one, the run moves to another free domain, or with an asked
+``domain`` refuses to start. Once the nodes run, nodes that join (``fuzzy_q topic echo``) are left alone and
+whatever they publish is judged by the run token below.
+
 This process reads only the statuses of its own nodes on ``/diagnostics``: each node it starts gets a secret run
 token in its environment (:data:`msg_tools.conversions.reports.RUN_TOKEN_ENV`) and carries it in the
 ``hardware_id`` of its counters, so a status is taken only when it has one of the graph's names *and* the token. Any
@@ -66,7 +72,7 @@ from fuzzy_q_ros.orchestration.launcher import (
     describe_exit,
     lockstep_placement,
 )
-from fuzzy_q_ros.orchestration.private_node import private_node
+from fuzzy_q_ros.orchestration.private_node import DomainMove, owned_private_node
 from fuzzy_q_ros.orchestration.recording_repair import Repair
 from msg_tools import cdr
 from msg_tools import conversions as cv
@@ -136,6 +142,14 @@ class RunRecord:
     """Messages this process did not use, by reason (foreign statuses, malformed reports)."""
     domain_id: int | None = None
     """The ROS_DOMAIN_ID the graph runs on (None until it is reserved)."""
+    domain_moves: list[dict[str, Any]] = field(default_factory=list)
+    """Domains left before start because nodes this run did not start were on them (:meth:`on_domain_move`)."""
+
+    def on_domain_move(self, move: DomainMove) -> None:
+        """Report on stderr and keep a domain the graph left before starting, for the nodes found on it."""
+        print(f"fuzzy_q train: ROS_DOMAIN_ID {move.domain_id} has nodes this run did not start ({move.listed()}); "
+              "moving to another free domain", file=sys.stderr, flush=True)
+        self.domain_moves.append(move.to_dict())
 
     def on_episode(self, result: Any, now: float) -> None:
         self.episodes.append({
@@ -387,8 +401,10 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
     the OS. ``restarts``: how many times a dead sim or learner may be restarted (:class:`Supervisor`; the monitor is
     always restarted). ``record``: filled in as the run goes (pass one to keep what was seen when this raises).
     ``bag``: record the run's topics into this new bag directory (module docstring). ``domain``: run on this
-    ROS_DOMAIN_ID (refused when another run holds it), else a free one; ``record.domain_id`` is set and ``on_start``
-    called with the record before any node starts. A node that dies beyond that, or a graph that makes no progress
+    ROS_DOMAIN_ID (refused when another run holds it or a node this run did not start is on it), else a free one
+    with no node on it (:func:`~fuzzy_q_ros.orchestration.private_node.owned_private_node`: an occupied one is left,
+    reported and kept in ``record.domain_moves``); ``record.domain_id`` is set and ``on_start`` called with the
+    record before any node starts. A node that dies beyond that, or a graph that makes no progress
     for :data:`STALL_TIMEOUT_S`, raises."""
     recorders = [BAG_RECORDER] if bag is not None else []
     parameters = _learner_waits_for_readers(parameters, len(recorders))
@@ -398,7 +414,7 @@ def run_graph(out: Path, parameters: Mapping[str, Mapping[str, Any]],
     record = record if record is not None else RunRecord()
     names = frozenset([*parameters, *recorders])
     with (claim_pair_cpu() if pin else PairCpu(None)) as pair_cpu, \
-            private_node("fuzzy_q_train", domain) as (lease, node, executor):
+            owned_private_node("fuzzy_q_train", domain, record.on_domain_move) as (lease, node, executor):
         record.placement = lockstep_placement(names, pair_cpu=pair_cpu.cpu) if pin else {}
         record.domain_id = lease.domain_id
         if on_start is not None:

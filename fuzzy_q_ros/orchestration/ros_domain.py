@@ -48,7 +48,7 @@ def reserve_domain(first: int = FIRST_DOMAIN, last: int = LAST_DOMAIN, domain: i
         lease = _lock(domain)
         if lease is None:
             raise FuzzyQError(f"ROS_DOMAIN_ID {domain} is held by another fuzzy_q_ros run on this host (its lock "
-                              f"{_lock_path(domain)}); pick another or leave the choice to fuzzy_q")
+                              f"{lock_path(domain)}); pick another or leave the choice to fuzzy_q")
         return lease
     candidates = list(range(first, last + 1))
     random.SystemRandom().shuffle(candidates)
@@ -59,13 +59,14 @@ def reserve_domain(first: int = FIRST_DOMAIN, last: int = LAST_DOMAIN, domain: i
     raise FuzzyQError(f"every ROS_DOMAIN_ID from {first} to {last} is held by another fuzzy_q_ros run on this host")
 
 
-def _lock_path(domain_id: int) -> Path:
+def lock_path(domain_id: int) -> Path:
+    """The lock file whose ``flock`` holds ``domain_id`` for one run of this host."""
     return Path(tempfile.gettempdir()) / f"fuzzy_q_ros_domain_{domain_id}.lock"
 
 
 def _lock(domain_id: int) -> DomainLease | None:
     """The lease of ``domain_id`` if no other process holds its lock, else None."""
-    fd = os.open(_lock_path(domain_id), os.O_CREAT | os.O_RDWR, 0o600)
+    fd = os.open(lock_path(domain_id), os.O_CREAT | os.O_RDWR, 0o600)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:

@@ -159,7 +159,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "process off the lockstep pair's CPU takes the messages serialized)")
     parser.add_argument("--domain", type=_number(int, 0), metavar="N",
                         help=f"run the graph on ROS_DOMAIN_ID N (0..{LAST_DOMAIN}; refused when another fuzzy_q run "
-                             "holds it; default: a free one, printed at start and kept in summary.json)")
+                             "holds it or a ROS 2 node is on it; default: a free one with no node on it, printed at "
+                             "start and kept in summary.json)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
 
 
@@ -326,6 +327,7 @@ def summarise(args: argparse.Namespace, parameters: Mapping[str, Any], record: R
         "stopped_by": stopped_by(record.status, record.error, steps or args.episodes, done, unit),
         "budget": {"unit": unit, "asked": steps or args.episodes, "done": done, "max_minutes": args.max_minutes},
         "domain_id": record.domain_id,
+        "domain_moves": record.domain_moves,
         "inspect": inspect_line(record.domain_id) if record.domain_id is not None else None,
         "restarts": record.events,
         "segments": record.segment + 1,
