@@ -6,12 +6,15 @@ task and wakes itself once more per callback through its guard condition: most o
 three small messages per step. :func:`spin` instead waits on one wait set made once and refilled with handles, and
 takes and dispatches one message of every ready hot subscription per wake-up: a subscription with more messages
 queued is ready again at once (rmw wait sets report unread data), so the loop never pays for the empty take that
-draining a queue ends with (one per ready subscription, about a third of the loop's CPU in lockstep, where each
-topic carries one message per step). The same wait set also holds the node's other subscriptions, timers, services
-and clients; only when one of them is ready (a timer due, a ``ros2 param`` request, a rare message), and otherwise
-every ``housekeeping_period`` seconds (QoS event handlers, guard conditions), a ``SingleThreadedExecutor`` runs
-every ready callback of the node. Such a run is expensive (the executor collects every entity of the node twice), so
-the period is a second, long against a lockstep step; a QoS event is then handled within a second.
+draining a queue ends with (one per ready subscription: half of the takes and a fifth of the loop's CPU in lockstep,
+where each topic carries one message per step). The same wait set also holds the node's other subscriptions and its
+timers that are not cancelled; only when one of them is ready (a timer due, a rare message), and otherwise every
+``housekeeping_period`` seconds (services such as ``ros2 param`` requests, clients, QoS event handlers, guard
+conditions, cancelled timers), a ``SingleThreadedExecutor`` runs every ready callback of the node. Services and
+clients are left to that run because a node's six parameter services were six of the thirteen entities the loop
+added to its wait set at every wake-up; a request is answered within a second. Such a run is expensive (the
+executor collects every entity of the node twice), so the period is a second, long against a lockstep step; a QoS
+event is then handled within a second.
 
 A node marks its hot subscriptions by creating them in a :class:`HotCallbackGroup`. Under any ordinary executor the
 group behaves like a reentrant one and the node works as usual (in-process tests spin nodes that way); :func:`spin`
@@ -107,14 +110,12 @@ def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSE
                 run_ready(executor)
                 next_housekeeping = clock_ns() + period_ns
                 others = [sub.handle for sub in node.subscriptions if sub.callback_group is not group]
-                timers = [timer.handle for timer in node.timers]
-                services = [service.handle for service in node.services]
-                clients = [client.handle for client in node.clients]
-                if shape != (len(others), len(timers), len(clients), len(services)):
-                    shape = (len(others), len(timers), len(clients), len(services))
+                timers = [timer.handle for timer in node.timers if not timer.is_canceled()]
+                if shape != (len(others), len(timers)):
+                    shape = (len(others), len(timers))
                     if wait_set is not None:
                         wait_set.destroy_when_not_in_use()
-                    wait_set = _rclpy.WaitSet(len(hot) + len(others), 1, *shape[1:], 0, context.handle)
+                    wait_set = _rclpy.WaitSet(len(hot) + len(others), 1, len(timers), 0, 0, 0, context.handle)
             wait_set.clear_entities()
             add_subscription = wait_set.add_subscription
             for handle in hot_handles:
@@ -123,10 +124,6 @@ def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSE
                 add_subscription(handle)
             for handle in timers:
                 wait_set.add_timer(handle)
-            for handle in clients:
-                wait_set.add_client(handle)
-            for handle in services:
-                wait_set.add_service(handle)
             wait_set.add_guard_condition(sigint.handle)
             wait_set.wait(max(0, next_housekeeping - clock_ns()))
             ready = wait_set.get_ready_entities("subscription")
@@ -137,9 +134,7 @@ def spin(node: Node, group: HotCallbackGroup, housekeeping_period: float = HOUSE
                     taken = handle.take_message(msg_type, raw)
                     if taken is not None:
                         callback(taken[0])
-            if (len(ready) > hot_ready or (timers and wait_set.get_ready_entities("timer"))
-                    or (services and wait_set.get_ready_entities("service"))
-                    or (clients and wait_set.get_ready_entities("client"))):
+            if len(ready) > hot_ready or (timers and wait_set.get_ready_entities("timer")):
                 next_housekeeping = 0
     except KeyboardInterrupt:
         await_signal_thread(context)
