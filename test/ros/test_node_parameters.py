@@ -5,7 +5,6 @@ parameter: no traceback, no hang."""
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -15,42 +14,22 @@ pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` e
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 
+from fuzzy_q_ros.benchmarks._hostile import BAD_PARAMETERS, BadParameter
 from fuzzy_q_ros.orchestration.launcher import NODE_MODULES, NodeSpec
 from msg_tools.parameters import RANGES
 
 START_TIMEOUT_S = 60
 
 
-@pytest.mark.parametrize(("node", "override", "named"), [
-    ("sim_node", "seed:=-1", "parameter seed: -1 is outside its range"),
-    ("sim_node", "num_rays:=10000000", "parameter num_rays: 10000000 is outside its range"),
-    ("sim_node", "obstacle_count:=10000000", "parameter obstacle_count: 10000000 is outside its range"),
-    ("sim_node", "control_period:=1.0e-12", "parameter control_period: 1e-12 is outside its range"),
-    ("sim_node", "sweep_spacing:=1.0e-9", "parameter sweep_spacing: 1e-09 is outside its range"),
-    ("sim_node", "num_ray:=8", "unknown parameter(s) num_ray"),
-    ("sim_node", "seed:=abc", "parameter seed:"),
-    ("monitor_node", "web_viewer_port:=70000", "parameter web_viewer_port: 70000 is outside its range"),
-    ("monitor_node", "recording_pat:=x.rrd", "unknown parameter(s) recording_pat"),
-    ("monitor_node", "recording_path:=/proc/fuzzy_q.rrd", "the recording cannot start: Failed to create file"),
-    ("monitor_node", "recording_path:=/proc/version/fuzzy_q.rrd",
-     "recording_path /proc/version/fuzzy_q.rrd: cannot create its directory"),
-    ("monitor_node", "bind_address:=not.an.address",
-     "bind address 'not.an.address' is neither an IPv4/IPv6 address nor a host name that resolves"),
-    ("learner_node", "checkpoint_out:=/no/such/directory/checkpoint.npz",
-     "parameter checkpoint_out: the directory of /no/such/directory/checkpoint.npz does not exist"),
-    ("learner_node", "pairing_window:=0", "parameter pairing_window: 0 is outside its range"),
-    ("learner_node", "num_rayz:=16", "unknown parameter(s) num_rayz"),
-    ("learner_node", "reduction_ranks:=[0]", "parameter reduction_ranks: 1 ranks for the 11 modes of this design"),
-    ("learner_node", "reduction_ranks:=[100,100,100,100,100,100,100,100,100,100,100]",
-     "parameter reduction_ranks [100, 100, 100, 100, 100, 100, 100, 100, 100, 100, 100]: each rank must be in [1,"),
-])
-def test_a_bad_parameter_stops_the_node_with_exit_2_naming_it(node: str, override: str, named: str,
-                                                               tmp_path: Path) -> None:
-    argv = [*NodeSpec.of(node).command(), "-p", override]
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=START_TIMEOUT_S, cwd=tmp_path)
+@pytest.mark.parametrize("bad", BAD_PARAMETERS, ids=lambda bad: f"{bad.node}-{bad.override}")
+def test_a_bad_parameter_stops_the_node_with_exit_2_naming_it(bad: BadParameter, tmp_path: Path) -> None:
+    """Every node's bad-value table (the one ``fuzzy_q bench reliability`` runs): NaN, infinities, 1e308, negative
+    counts, absurd sizes, wrong types, unknown names, paths that cannot be written (policy_node's 1.0e308 speed was
+    once accepted while it refused .inf)."""
+    done = subprocess.run(bad.command(), capture_output=True, text=True, timeout=START_TIMEOUT_S, cwd=tmp_path)
     output = done.stdout + done.stderr
     assert done.returncode == 2, output[-2000:]
-    assert f"{node}: error: {named}" in output, output[-2000:]
+    assert f"{bad.node}: error: {bad.named}" in output, output[-2000:]
     assert "Traceback" not in output
 
 
@@ -112,19 +91,3 @@ def test_the_node_commands_run_without_the_working_directory_on_sys_path(tmp_pat
                           timeout=START_TIMEOUT_S, cwd=tmp_path)
     assert "the working directory was imported from" not in done.stdout + done.stderr
     assert done.returncode == 2 and "unknown parameter(s) num_ray" in done.stdout + done.stderr
-
-
-@pytest.mark.parametrize(("override", "named"), [
-    ("max_linear_speed:=1.0e308", "parameter max_linear_speed: 1e+308 is outside its range [0.001, 1000]"),
-    ("max_angular_speed:=1.0e300", "parameter max_angular_speed: 1e+300 is outside its range [0.001, 1000]"),
-    ("input_timeout:=1.0e30", "parameter input_timeout: 1e+30 is outside its range"),
-])
-def test_a_policy_parameter_beyond_its_physical_bound_stops_the_policy_node(override: str, named: str,
-                                                                           tmp_path: Path) -> None:
-    argv = [sys.executable, "-m", "fuzzy_q_ros.nodes.policy_node", "--ros-args", "-p", "policy:=straight",
-            "-p", override]
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=START_TIMEOUT_S, cwd=tmp_path)
-    output = done.stdout + done.stderr
-    assert done.returncode == 2, output[-2000:]
-    assert f"policy_node: error: {named}" in output, output[-2000:]
-    assert "Traceback" not in output

@@ -13,6 +13,7 @@ from typing import Any
 
 import pytest
 
+from fuzzy_q_ros.benchmarks._hostile import BAD_LABELS, BadLabels, robot_design
 from fuzzy_q_ros.core.checkpoint import read_task, save_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.errors import FuzzyQError
@@ -32,19 +33,10 @@ def checkpoint(directory: Path, design: StateDesign, task: dict[str, Any]) -> Pa
     return save_learner(directory / "labelled.npz", FuzzyQLearner(design.rule_base(), FQLConfig(seed=1)), task=task)
 
 
-@pytest.mark.parametrize(("design", "task", "reason"), [
-    (OMNI, {"robot": "omni", "design": "dense"}, "labelled design 'dense', but its partitions are not"),
-    (OMNI, {"robot": "diff_drive"}, "labelled for the diff_drive robot, but its partitions are the omni robot's"),
-    (DIFF_DRIVE, {"robot": "omni"}, "labelled for the omni robot, but its partitions are the diff_drive robot's"),
-    (DIFF_DRIVE, {"robot": "diff_drive", "design": "default"}, "labelled design 'default', but its partitions"),
-    (OMNI, {"robot": "../../etc/passwd"}, "task robot '../../etc/passwd' is not one of"),
-    (OMNI, {"design": "../dense"}, "task design '../dense' is not one of"),
-    (OMNI, {"robot": "omni", "path": "/etc/passwd"}, r"unknown task labels \['path'\]"),
-])
-def test_labels_the_arrays_deny_are_refused(tmp_path: Path, design: StateDesign, task: dict[str, Any],
-                                            reason: str) -> None:
-    path = checkpoint(tmp_path, design, task)
-    with pytest.raises(FuzzyQError, match=reason) as raised:
+@pytest.mark.parametrize("bad", BAD_LABELS, ids=lambda bad: f"{bad.robot}-{bad.task}")
+def test_labels_the_arrays_deny_are_refused(tmp_path: Path, bad: BadLabels) -> None:
+    path = checkpoint(tmp_path, robot_design(bad.robot), bad.task)
+    with pytest.raises(FuzzyQError, match=bad.reason) as raised:
         load_learner(path)
     assert str(path) in str(raised.value)
 

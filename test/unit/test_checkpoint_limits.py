@@ -18,6 +18,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fuzzy_q_ros.benchmarks._hostile import NOT_REAL_DTYPES
 from fuzzy_q_ros.core import checkpoint
 from fuzzy_q_ros.core.checkpoint import load_learner, read_checkpoint, read_metadata, read_progress, save_learner
 from fuzzy_q_ros.core.fuzzy_q_learning import FuzzyQLearner
@@ -152,7 +153,7 @@ def test_compress_out_a_directory_exits_2_without_traceback(good: Path, tmp_path
     assert "is a directory" in done.stderr and "Traceback" not in done.stderr
 
 
-@pytest.mark.parametrize("dtype", ["<U8", "complex128", "bool", "datetime64[s]", "V8", "int64", "uint8"])
+@pytest.mark.parametrize("dtype", NOT_REAL_DTYPES)
 def test_arrays_that_are_not_real_numbers_are_refused_naming_the_entry(good: Path, tmp_path: Path, dtype: str,
                                                                         fuzzy_q: FuzzyQ) -> None:
     """``q`` stored as strings, complex numbers or integers was once cast by the readers (a ComplexWarning at most)

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from fuzzy_q_ros.benchmarks._hostile import BINARY_SPEC, HOSTILE_SWEEP_SPECS, HostileSpec
+
 Run = Callable[..., subprocess.CompletedProcess[str]]
 REFUSAL_S = 20.0
 """Wall time within which a refusal comes (the CLI's start-up, no node, no Ray)."""
@@ -34,26 +36,16 @@ def test_train_refuses_a_bind_address_that_is_no_address_before_any_node_starts(
 
 def test_sweep_refuses_a_binary_spec(fuzzy_q: Run, tmp_path: Path) -> None:
     spec = tmp_path / "spec.yaml"
-    spec.write_bytes(bytes(range(256)))
+    spec.write_bytes(BINARY_SPEC)
     refused(fuzzy_q("sweep", spec, "--out", tmp_path / "out"), "is not a text file")
 
 
-@pytest.mark.parametrize(("spec", "named"), [
-    ({"grid": {f"hyper.p{i}": list(range(10)) for i in range(12)}},
-     "the specification expands to 1,000,000,000,000 trials, more than the 10,000"),
-    ({"samples": {"count": 1_000_000_000_000, "params": {"hyper.step_size": {"uniform": [0.1, 0.9]}}}},
-     "the specification expands to 1,000,000,000,000 trials"),
-    ({"seeds": list(range(200_000))}, "the specification expands to 200,000 trials"),
-    ({"base": {"design.sectors": 64, "design.actions": 1024}}, "the full rule base of this design would hold"),
-    ({"base": {"learner": "reduced", "ranks": [100_000] * 11}}, "ranks [100000, 100000"),
-    ({"base": {"learner": "scratch", "ranks": [0]}}, "ranks: 1 ranks for the 11 modes of this design"),
-    ({"base": {"steps": 10**21}}, "steps must be <= 1,000,000,000, got 1,000,000,000,000,000,000,000"),
-])
-def test_sweep_refuses_a_spec_beyond_its_bounds_before_ray_starts(spec: dict, named: str, fuzzy_q: Run,
+@pytest.mark.parametrize("hostile", HOSTILE_SWEEP_SPECS, ids=lambda hostile: hostile.named[:40])
+def test_sweep_refuses_a_spec_beyond_its_bounds_before_ray_starts(hostile: HostileSpec, fuzzy_q: Run,
                                                                  tmp_path: Path) -> None:
     path = tmp_path / "spec.yaml"
-    path.write_text(json.dumps(spec))
+    path.write_text(json.dumps(hostile.spec))
     began = time.monotonic()
-    refused(fuzzy_q("sweep", path, "--out", tmp_path / "out", timeout=REFUSAL_S * 3), named)
+    refused(fuzzy_q("sweep", path, "--out", tmp_path / "out", timeout=REFUSAL_S * 3), hostile.named)
     assert time.monotonic() - began < REFUSAL_S
     assert not (tmp_path / "out").exists(), "no trial was started"
