@@ -1,9 +1,18 @@
-"""The peer of `fuzzy_q bench graph`'s bare rclpy ping-pong: answers every LaserScan on ``/bench/scan`` with a
-Twist on ``/bench/cmd_vel`` (the graph's message types and QoS, no work in between)."""
+"""The peers of `fuzzy_q bench graph`'s bare rclpy baselines (message objects, ``rclpy.spin``, no work in between).
+
+``pingpong`` answers every LaserScan on ``/bench/scan`` with a Twist on ``/bench/cmd_vel`` (the graph's message types
+and QoS). ``lockstep`` is the learner's side of a lockstep step with the graph's messages: it takes a LaserScan on
+``/bench/lockstep/scan``, a LaserScan on ``/bench/lockstep/goal`` and a DiagnosticArray on ``/bench/lockstep/step``
+(the learner's reader QoS) and, once one of each has come since its last answer, sends a TwistStamped on
+``/bench/lockstep/cmd_vel`` (the learner's command QoS).
+"""
 
 from __future__ import annotations
 
-from geometry_msgs.msg import Twist
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 
@@ -12,6 +21,10 @@ from msg_tools import hot_path
 
 SCAN_TOPIC = "/bench/scan"
 CMD_TOPIC = "/bench/cmd_vel"
+LOCKSTEP_TOPICS = {"scan": "/bench/lockstep/scan", "goal": "/bench/lockstep/goal", "step": "/bench/lockstep/step"}
+"""The three topics the lockstep driver sends per step, by the real topic they stand for."""
+LOCKSTEP_CMD_TOPIC = "/bench/lockstep/cmd_vel"
+KINDS = ("pingpong", "lockstep")
 
 
 class PingPongPeer(Node):
@@ -27,9 +40,32 @@ class PingPongPeer(Node):
         self.publisher.publish(self.reply)
 
 
+class LockstepPeer(Node):
+    """One TwistStamped out per scan, goal and step status in (in any order)."""
+
+    def __init__(self) -> None:
+        super().__init__("bench_lockstep_peer")
+        self.publisher = self.create_publisher(TwistStamped, LOCKSTEP_CMD_TOPIC, cv.COMMAND_QOS)
+        self.reply = TwistStamped()
+        self.arrived: set[str] = set()
+        for slot, msg_type in (("scan", LaserScan), ("goal", LaserScan), ("step", DiagnosticArray)):
+            self.create_subscription(msg_type, LOCKSTEP_TOPICS[slot], lambda _msg, slot=slot: self.on_message(slot),
+                                     cv.STATE_READER_QOS)
+
+    def on_message(self, slot: str) -> None:
+        self.arrived.add(slot)
+        if len(self.arrived) == len(LOCKSTEP_TOPICS):
+            self.arrived.clear()
+            self.publisher.publish(self.reply)
+
+
 def main(args: list[str] | None = None) -> None:
-    """Spin the peer with ``rclpy.spin`` (the bare baseline: not on the lean path) until Ctrl-C or shutdown."""
-    hot_path.run_node(PingPongPeer, "bench_pingpong_peer", args, lean=hot_path.never_lean)
+    """Spin the peer named by the first argument (``pingpong`` when none) with ``rclpy.spin`` (the bare baseline: not
+    on the lean path) until Ctrl-C or shutdown."""
+    argv = sys.argv[1:] if args is None else args
+    kind = argv[0] if argv and argv[0] in KINDS else KINDS[0]
+    peer = PingPongPeer if kind == "pingpong" else LockstepPeer
+    hot_path.run_node(peer, f"bench_{kind}_peer", args, lean=hot_path.never_lean)
 
 
 if __name__ == "__main__":
