@@ -1,10 +1,11 @@
-"""The peers of `fuzzy_q bench graph`'s bare rclpy baselines (message objects, ``rclpy.spin``, no work in between).
+"""The peers of `fuzzy_q bench graph`'s rclpy baselines (no work between a message in and the answer out).
 
 ``pingpong`` answers every LaserScan on ``/bench/scan`` with a Twist on ``/bench/cmd_vel`` (the graph's message types
-and QoS). ``lockstep`` is the learner's side of a lockstep step with the graph's messages: it takes a LaserScan on
-``/bench/lockstep/scan``, a LaserScan on ``/bench/lockstep/goal`` and a DiagnosticArray on ``/bench/lockstep/step``
-(the learner's reader QoS) and, once one of each has come since its last answer, sends a TwistStamped on
-``/bench/lockstep/cmd_vel`` (the learner's command QoS).
+and QoS; message objects and ``rclpy.spin``: bare rclpy). ``lockstep`` is the learner's side of a lockstep step with
+the graph's messages, moved as the graph's nodes move them (serialized, on the lean spin loop of
+:mod:`msg_tools.hot_path`): it takes a LaserScan on ``/bench/lockstep/scan``, a LaserScan on ``/bench/lockstep/goal``
+and a DiagnosticArray on ``/bench/lockstep/step`` (the learner's reader QoS) and, once one of each has come since its
+last answer, sends a TwistStamped on ``/bench/lockstep/cmd_vel`` (the learner's command QoS).
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ CMD_TOPIC = "/bench/cmd_vel"
 LOCKSTEP_TOPICS = {"scan": "/bench/lockstep/scan", "goal": "/bench/lockstep/goal", "step": "/bench/lockstep/step"}
 """The three topics the lockstep driver sends per step, by the real topic they stand for."""
 LOCKSTEP_CMD_TOPIC = "/bench/lockstep/cmd_vel"
-KINDS = ("pingpong", "lockstep")
 
 
 class PingPongPeer(Node):
@@ -41,16 +41,17 @@ class PingPongPeer(Node):
 
 
 class LockstepPeer(Node):
-    """One TwistStamped out per scan, goal and step status in (in any order)."""
+    """One serialized TwistStamped out per scan, goal and step status in (in any order, taken serialized)."""
 
     def __init__(self) -> None:
         super().__init__("bench_lockstep_peer")
         self.publisher = self.create_publisher(TwistStamped, LOCKSTEP_CMD_TOPIC, cv.COMMAND_QOS)
-        self.reply = TwistStamped()
+        self.reply = cv.serialize_command((0.0, 0.0, 0.0), 0)
         self.arrived: set[str] = set()
+        self.hot = hot_path.HotCallbackGroup()
         for slot, msg_type in (("scan", LaserScan), ("goal", LaserScan), ("step", DiagnosticArray)):
             self.create_subscription(msg_type, LOCKSTEP_TOPICS[slot], lambda _msg, slot=slot: self.on_message(slot),
-                                     cv.STATE_READER_QOS)
+                                     cv.STATE_READER_QOS, callback_group=self.hot, raw=True)
 
     def on_message(self, slot: str) -> None:
         self.arrived.add(slot)
@@ -60,12 +61,13 @@ class LockstepPeer(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Spin the peer named by the first argument (``pingpong`` when none) with ``rclpy.spin`` (the bare baseline: not
-    on the lean path) until Ctrl-C or shutdown."""
+    """Spin the peer named by the first argument (``pingpong`` when none) until Ctrl-C or shutdown: the ping-pong
+    peer with ``rclpy.spin`` (bare rclpy), the lockstep peer on the lean path."""
     argv = sys.argv[1:] if args is None else args
-    kind = argv[0] if argv and argv[0] in KINDS else KINDS[0]
-    peer = PingPongPeer if kind == "pingpong" else LockstepPeer
-    hot_path.run_node(peer, f"bench_{kind}_peer", args, lean=hot_path.never_lean)
+    if argv and argv[0] == "lockstep":
+        hot_path.run_node(LockstepPeer, "bench_lockstep_peer", args)
+    else:
+        hot_path.run_node(PingPongPeer, "bench_pingpong_peer", args, lean=hot_path.never_lean)
 
 
 if __name__ == "__main__":

@@ -9,15 +9,17 @@ episode reports over the wall time between them (start-up and the final checkpoi
 message that completes a step to the published Twist, on ``/diagnostics``).
 
 Limits, measured in the same run, alternating with the graphs (before the first and after each; medians reported),
-both with rclpy's SingleThreadedExecutor and message objects on both sides, placed by the OS:
+placed by the OS:
 
 * ping-pong: this process publishes a 16-beam LaserScan and waits for the Twist a peer process
-  (:mod:`fuzzy_q_ros.benchmarks._pingpong_node`) sends back, with the graph's QoS: the ceiling of any round trip over
-  rclpy on this machine (``steps_per_roundtrip_ratio``);
+  (:mod:`fuzzy_q_ros.benchmarks._pingpong_node`) sends back, with the graph's QoS, message objects and rclpy's
+  SingleThreadedExecutor on both sides: a round trip as bare rclpy makes it (``steps_per_roundtrip_ratio``);
 * lockstep limit: the same messages per step as the graph, three out (the sim's ``/scan``, ``/goal`` and
-  ``/fuzzy_q/step`` as its encoders build them, STATE_QOS writers, the learner's reader QoS) and one TwistStamped
-  back once the peer has all three (COMMAND_QOS / COMMAND_READER_QOS): what rclpy allows a lockstep step that does
-  nothing (``steps_per_lockstep_limit_ratio``).
+  ``/fuzzy_q/step`` serialized as the sim serializes them, STATE_QOS writers, the learner's reader QoS) and one
+  TwistStamped back once the peer has all three (COMMAND_QOS / COMMAND_READER_QOS), moved as the graph's nodes move
+  them: serialized on both sides, the peer on the lean spin loop (:mod:`msg_tools.hot_path`), this process waiting
+  on a wait set of its one subscription. What rclpy allows a lockstep step that does nothing
+  (``steps_per_lockstep_limit_ratio``); the ping-pong, with message objects and executors, is slower than that.
 
 Once more, after the first limits, the ping-pong runs with both ends on the CPU of the graph's lockstep pair
 (:func:`fuzzy_q_ros.orchestration.launcher.lockstep_placement`, under ``SCHED_BATCH`` like the graph's nodes; this
@@ -68,8 +70,8 @@ def pingpong(roundtrips: int, log_dir: Path, *, pin: bool = False, kind: str = "
         os.sched_setscheduler(0, previous[1], os.sched_param(0))
 
 
-def step_messages() -> tuple:
-    """The three messages of a lockstep step as the sim sends them (:mod:`msg_tools.conversions` encoders, the
+def step_messages() -> tuple[bytes, bytes, bytes]:
+    """The three messages of a lockstep step serialized as the sim sends them (:mod:`msg_tools.conversions`, the
     default 16-beam ring, a running step): ``/scan``, ``/goal`` and ``/fuzzy_q/step``."""
     import numpy as np
 
@@ -77,10 +79,10 @@ def step_messages() -> tuple:
 
     angle_min, increment = cv.ring_angles(16)
     stamp_ns = 123_400_000_000
-    scan = cv.encode_scan(np.full(16, 2.0), angle_min=angle_min, angle_increment=increment, range_min=0.0,
-                          range_max=4.0, stamp_ns=stamp_ns, scan_time=0.1)
-    goal = cv.encode_goal(0.5, 1.5, range_max=5.66, stamp_ns=stamp_ns)
-    step = cv.encode_step(cv.StepStatus("running", 1234, 56, -0.012345678901234, False, False, stamp_ns))
+    scan = cv.serialize_scan(np.full(16, 2.0), angle_min=angle_min, angle_increment=increment, range_min=0.0,
+                             range_max=4.0, stamp_ns=stamp_ns, scan_time=0.1)
+    goal = cv.serialize_goal(0.5, 1.5, range_max=5.66, stamp_ns=stamp_ns)
+    step = cv.serialize_step(cv.StepStatus("running", 1234, 56, -0.012345678901234, False, False, stamp_ns))
     return scan, goal, step
 
 
@@ -89,6 +91,7 @@ def _roundtrips(roundtrips: int, log_dir: Path, kind: str, cpus: dict | None) ->
     import numpy as np
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Twist, TwistStamped
+    from rclpy.impl.implementation_singleton import rclpy_implementation
     from sensor_msgs.msg import LaserScan
 
     from fuzzy_q_ros.benchmarks import _pingpong_node as peer
@@ -108,11 +111,24 @@ def _roundtrips(roundtrips: int, log_dir: Path, kind: str, cpus: dict | None) ->
             scan = cv.encode_scan(np.full(16, 2.0), angle_min=angle_min, angle_increment=increment, range_min=0.0,
                                   range_max=4.0, stamp_ns=0)
             sends = [(node.create_publisher(LaserScan, peer.SCAN_TOPIC, cv.STATE_QOS), scan)]
+
+            def wait(timeout_s: float) -> None:
+                executor.spin_once(timeout_sec=timeout_s)
         else:
-            node.create_subscription(TwistStamped, peer.LOCKSTEP_CMD_TOPIC, count, cv.COMMAND_READER_QOS)
+            reply = node.create_subscription(TwistStamped, peer.LOCKSTEP_CMD_TOPIC, count, cv.COMMAND_READER_QOS,
+                                             raw=True)
             sends = [(node.create_publisher(msg_type, peer.LOCKSTEP_TOPICS[slot], cv.STATE_QOS), msg)
                      for (slot, msg_type), msg in zip((("scan", LaserScan), ("goal", LaserScan),
                                                        ("step", DiagnosticArray)), step_messages(), strict=True)]
+            wait_set = rclpy_implementation.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+
+            def wait(timeout_s: float) -> None:
+                wait_set.clear_entities()
+                wait_set.add_subscription(reply.handle)
+                wait_set.wait(round(timeout_s * 1e9))
+                if reply.handle.pointer in wait_set.get_ready_entities("subscription") and \
+                        reply.handle.take_message(TwistStamped, True) is not None:
+                    replies[0] += 1
         graph = Graph([NodeSpec(f"{kind}_peer", PEER_MODULE, arguments=(kind,))], log_dir, lease.env(), cpus)
 
         def roundtrip(deadline: float) -> bool:
@@ -120,7 +136,7 @@ def _roundtrips(roundtrips: int, log_dir: Path, kind: str, cpus: dict | None) ->
             for publisher, msg in sends:
                 publisher.publish(msg)
             while replies[0] < expected:
-                executor.spin_once(timeout_sec=REPLY_TIMEOUT_S)
+                wait(REPLY_TIMEOUT_S)
                 if time.monotonic() > deadline:
                     return False
             return True

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from fuzzy_q_ros.benchmarks import graph
+from msg_tools import conversions as cv
 
 
 @pytest.mark.parametrize("kind", ["pingpong", "lockstep"])
@@ -19,5 +20,6 @@ def test_limit_answers_every_roundtrip(kind: str, tmp_path: Path) -> None:
 
 def test_step_messages_are_the_sims() -> None:
     scan, goal, step = graph.step_messages()
-    assert len(scan.ranges) == 16 and len(goal.ranges) == 1
-    assert step.status[0].name == "sim_node/step" and len(step.status[0].values) == 5
+    assert cv.decode_scan(scan, 16).ranges.size == 16
+    assert cv.decode_goal(goal).distance == 1.5
+    assert cv.decode_step(step).outcome == "running"
