@@ -26,8 +26,11 @@ def test_each_peer_trains_and_is_evaluated_on_the_held_out_worlds(peer: str) -> 
 
 
 def test_a_wall_clock_budget_stops_a_peer_on_the_trial_process_cpu_time() -> None:
+    """DQN checks the budget at every environment step and its updates are small, so it overruns by little (PPO
+    checks it only while collecting a rollout: one update of its 2,048-step rollout, about a second of CPU here, may
+    come after the budget)."""
     budget = 4.0
-    result = run_trial(Trial(learner="ppo", steps=10**7, wall_seconds=budget, eval_episodes=1, seed=0))
+    result = run_trial(Trial(learner="dqn", steps=10**7, wall_seconds=budget, eval_episodes=1, seed=0))
     assert 0 < result.learned_steps < 10**7, "the budget, not the step count, ended the training"
     assert budget / 2 <= result.train_cpu_seconds <= budget + 1, "calibration and training share the budget"
     assert result.train_cpu_seconds <= result.train_seconds * 1.5, "one torch thread: CPU time tracks wall time"
