@@ -116,6 +116,25 @@ def random_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return save_learner(tmp_path_factory.mktemp("random") / "random.npz", learner)
 
 
+TEST_DISCOVERY_WAIT_S = "0.5"
+"""How long the suite's trainings look for foreign nodes before they start (FUZZY_Q_DISCOVERY_WAIT_S): every domain
+a test uses is locked by this session, so none can be on it; test_foreign_graph puts the real wait back."""
+
+
+@pytest.fixture(scope="session", autouse=True)
+def short_discovery_wait() -> Iterator[None]:
+    """The suite's trainings start after :data:`TEST_DISCOVERY_WAIT_S` (children inherit the variable)."""
+    from fuzzy_q_ros.orchestration.private_node import DISCOVERY_WAIT_VARIABLE
+
+    saved = os.environ.get(DISCOVERY_WAIT_VARIABLE)
+    os.environ[DISCOVERY_WAIT_VARIABLE] = TEST_DISCOVERY_WAIT_S
+    yield
+    if saved is None:
+        os.environ.pop(DISCOVERY_WAIT_VARIABLE, None)
+    else:
+        os.environ[DISCOVERY_WAIT_VARIABLE] = saved
+
+
 @pytest.fixture(scope="session", autouse=True)
 def ros_domain() -> Iterator[dict[str, str]]:
     """Reserve a ROS_DOMAIN_ID for this session and keep DDS discovery on localhost (children inherit it)."""

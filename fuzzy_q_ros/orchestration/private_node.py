@@ -9,9 +9,10 @@ asked for), so that a graph starts only on a domain nobody else is on.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 
 import rclpy
@@ -27,6 +28,9 @@ DISCOVERY_WAIT_S = 3.5
 """How long a fresh participant waits for the nodes already on its domain. A plain rclpy node on loopback (default
 Fast DDS settings) was listed 0.7-3.2 s after the graph's participant joined, on a loaded 2-vCPU machine: its
 endpoints are discovered on its own schedule, not the graph profile's 0.5 s announcements."""
+DISCOVERY_WAIT_VARIABLE = "FUZZY_Q_DISCOVERY_WAIT_S"
+"""The environment variable that replaces :data:`DISCOVERY_WAIT_S` (seconds, in [0, 60]): shorter starts where no
+graph this process did not start can be on the domains (the test suite sets it; its foreign-graph tests do not)."""
 MAX_DOMAIN_MOVES = 5
 """Occupied domains :func:`owned_private_node` leaves before it gives up (each costs :data:`DISCOVERY_WAIT_S`)."""
 MAX_LISTED = 8
@@ -82,7 +86,7 @@ def owned_private_node(name: str, domain: int | None = None,
                        ) -> Iterator[tuple[DomainLease, Node, SingleThreadedExecutor]]:
     """:func:`private_node` on a domain no other node is on when the block begins.
 
-    After reserving a domain, the node waits up to :data:`DISCOVERY_WAIT_S` for the nodes already there
+    After reserving a domain, the node waits up to :func:`discovery_wait` seconds for the nodes already there
     (:func:`foreign_nodes`). Any it finds was started by a process that holds no domain lock: with ``domain`` given
     that is refused (:class:`FuzzyQError` naming them), else the domain is left, ``on_move`` told, and another free
     one tried, at most :data:`MAX_DOMAIN_MOVES` times. An occupied domain stays locked by this process until a free
@@ -96,7 +100,7 @@ def owned_private_node(name: str, domain: int | None = None,
             lease = reserve_domain(domain=domain)
             occupied.append(lease)
             with _node_on(lease, name) as (node, executor):
-                foreign = foreign_nodes(node, DISCOVERY_WAIT_S)
+                foreign = foreign_nodes(node, discovery_wait())
                 if not foreign:
                     for held in occupied[:-1]:
                         held.release()
@@ -116,6 +120,21 @@ def owned_private_node(name: str, domain: int | None = None,
     finally:
         for held in occupied:
             held.release()
+
+
+def discovery_wait(environ: Mapping[str, str] = os.environ) -> float:
+    """:data:`DISCOVERY_WAIT_S`, or the value of :data:`DISCOVERY_WAIT_VARIABLE` in ``environ``; FuzzyQError
+    naming the variable when it is not a number in [0, 60]."""
+    text = environ.get(DISCOVERY_WAIT_VARIABLE)
+    if text is None:
+        return DISCOVERY_WAIT_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 <= value <= 60.0:
+        raise FuzzyQError(f"{DISCOVERY_WAIT_VARIABLE} must be a number of seconds in [0, 60], got {text!r}")
+    return value
 
 
 def foreign_nodes(node: Node, wait_s: float) -> tuple[str, ...]:

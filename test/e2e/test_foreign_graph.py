@@ -21,6 +21,7 @@ pytest.importorskip("rclpy", reason="rclpy is not installed: install the `ros` e
 from fuzzy_q_ros.benchmarks._hostile import ForgedStatuses
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.orchestration.launcher import NODE_MODULES
+from fuzzy_q_ros.orchestration.private_node import DISCOVERY_WAIT_VARIABLE
 from fuzzy_q_ros.orchestration.ros_domain import DomainLease, lock_path, reserve_domain
 
 STEPS = 3000
@@ -29,6 +30,12 @@ SHORT_STEPS = 300
 """The budget of a run that only has to start, on whichever domain it ends up."""
 REFUSAL_S = 20.0
 """Wall time within which a refused start ends (the CLI's start-up and one discovery wait)."""
+
+
+@pytest.fixture(autouse=True)
+def real_discovery_wait(monkeypatch: pytest.MonkeyPatch) -> None:
+    """These tests put a foreign node on a domain: the trainings look for it as long as a user's do."""
+    monkeypatch.delenv(DISCOVERY_WAIT_VARIABLE, raising=False)
 
 
 def domain_of(train: psutil.Popen, timeout: float = 60.0) -> int:

@@ -136,3 +136,13 @@ def test_a_second_graph_claims_another_cpu_for_its_pair_and_a_third_the_least_lo
     assert claim_pair_cpu({3}).cpu is None, "one CPU: nothing to claim"
     with pytest.raises(FuzzyQError, match="pair CPU 4 is not one of"):
         lockstep_placement(["sim_node"], {0, 1}, 4)
+
+
+def test_the_discovery_wait_is_its_default_or_a_bounded_number_of_seconds() -> None:
+    from fuzzy_q_ros.orchestration.private_node import DISCOVERY_WAIT_S, DISCOVERY_WAIT_VARIABLE, discovery_wait
+
+    assert discovery_wait({}) == DISCOVERY_WAIT_S
+    assert discovery_wait({DISCOVERY_WAIT_VARIABLE: "0"}) == 0.0
+    for bad in ("-1", "61", "nan", "inf", "soon"):
+        with pytest.raises(FuzzyQError, match=f"{DISCOVERY_WAIT_VARIABLE} must be a number of seconds in"):
+            discovery_wait({DISCOVERY_WAIT_VARIABLE: bad})

@@ -391,6 +391,9 @@ def run(args: argparse.Namespace) -> int:
         raise FuzzyQError(f"--resume: no checkpoint at {args.resume}")
     if out.exists() and not out.is_dir():
         raise FuzzyQError(f"--out {out} exists and is not a directory")
+    from fuzzy_q_ros.orchestration.private_node import discovery_wait
+
+    discovery_wait()
     check_form(args)
     check_resume(args)
     check_bind(args.bind)
