@@ -32,9 +32,9 @@ REFUSAL_S = 20.0
 """Wall time within which a refused start ends (the CLI's start-up and one discovery wait)."""
 
 
-@pytest.fixture(autouse=True)
+@pytest.fixture
 def real_discovery_wait(monkeypatch: pytest.MonkeyPatch) -> None:
-    """These tests put a foreign node on a domain: the trainings look for it as long as a user's do."""
+    """The domain tests put a foreign node on a domain: their trainings look for it as long as a user's do."""
     monkeypatch.delenv(DISCOVERY_WAIT_VARIABLE, raising=False)
 
 
@@ -101,7 +101,7 @@ def a_free_domain() -> int:
 @pytest.mark.timeout(120)
 def test_train_on_an_asked_domain_another_node_is_on_is_refused_before_any_node_starts(
         tmp_path: Path, fuzzy_q: Callable[..., subprocess.CompletedProcess[str]],
-        monkeypatch: pytest.MonkeyPatch) -> None:
+        monkeypatch: pytest.MonkeyPatch, real_discovery_wait: None) -> None:
     domain = a_free_domain()
     with node_on(domain, "sensor_driver", monkeypatch):
         began = time.monotonic()
@@ -126,7 +126,8 @@ def holds(process: psutil.Process, lock: Path) -> bool:
 @pytest.mark.slow
 @pytest.mark.timeout(RUN_TIMEOUT_S + 60)
 def test_train_moves_off_a_domain_another_node_is_on(
-        tmp_path: Path, fuzzy_q_background: Callable[..., psutil.Popen], monkeypatch: pytest.MonkeyPatch) -> None:
+        tmp_path: Path, fuzzy_q_background: Callable[..., psutil.Popen], monkeypatch: pytest.MonkeyPatch,
+        real_discovery_wait: None) -> None:
     """Every other domain is held while the run picks its first, so that it can only pick the occupied one; the
     others are given back once it holds it, and it must go to one of them before it starts a node."""
     held: list[DomainLease] = []
