@@ -1,10 +1,10 @@
 """Property-based fuzz of every subscribed topic of every node over real DDS: at least 600 messages per topic (the
 reliability bench sends 10,000), the absurd values of docs/threat-model.md among them (a command of 1e308,
 ``stored_full`` = 10**400, ``episode`` = 10**30, far-future stamps, garbage bytes); each node keeps running and
-counts every message it took (accepted + rejected = sent). The nodes run in this process, fed by a second node through the middleware (loopback), one
-message at a time so that no sample is dropped by a KEEP_LAST history and every one must be accounted for: the
-feeder and the accounting are those of ``fuzzy_q bench reliability`` (:mod:`fuzzy_q_ros.benchmarks._fuzz`), the
-hypothesis strategies that draw the messages are this module's."""
+counts every message it took (accepted + rejected = sent). The nodes run in this process, fed by a second node
+through the middleware (loopback), one message at a time so that no sample is dropped by a KEEP_LAST history and
+every one must be accounted for: the feeder and the accounting are those of ``fuzzy_q bench reliability``
+(:mod:`fuzzy_q_ros.benchmarks._fuzz`), the hypothesis strategies that draw the messages are this module's."""
 
 from __future__ import annotations
 
