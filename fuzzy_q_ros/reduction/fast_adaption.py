@@ -75,13 +75,15 @@ class ErrorBand:
             raise FuzzyQError("the error band has T_min > T_max somewhere")
         return cls(lower, upper)
 
-    def violation(self, error: np.ndarray, mode: int) -> np.ndarray:
+    def violation(self, error: np.ndarray, mode: int,
+                  extremes: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Per mode-``mode`` slice of ``error``: the largest distance outside the band (0 when inside).
 
-        A scalar band needs only each slice's extreme errors (two reductions, no temporary of ``error``'s size).
+        A scalar band needs only each slice's extreme errors (two reductions, no temporary of ``error``'s size;
+        ``extremes`` passes them when the caller already has them).
         """
         if self.lower.ndim == 0 and self.upper.ndim == 0:
-            low, high = _slice_extremes(error, mode)
+            low, high = _slice_extremes(error, mode) if extremes is None else extremes
             return np.maximum(np.maximum(self.lower - low, high - self.upper), 0.0)
         try:
             lower = np.broadcast_to(self.lower, error.shape)
@@ -158,9 +160,10 @@ class ModeAdapter:
     def project(self, A: np.ndarray) -> np.ndarray:
         """``A ×_{k≠n} Z_kᵀ``: shape of the core except mode n, which keeps ``A``'s size ``I``."""
         projected = A
-        for k, basis in enumerate(self.bases):
-            if k != self.mode:
-                projected = mode_product(projected, basis.T, k)
+        others = sorted((k for k in range(len(self.bases)) if k != self.mode),
+                        key=lambda k: self.bases[k].shape[1] / self.bases[k].shape[0])
+        for k in others:
+            projected = mode_product(projected, self.bases[k].T, k)
         return projected
 
     def rows(self, A: np.ndarray) -> np.ndarray:
@@ -181,14 +184,20 @@ class ModeAdapter:
         ``A``'s shape, or an `ErrorBand`. ``max_growth`` caps the rank increase (default: up to ``I`` new
         directions). Rejected slices are listed in ``Adaption.rejected``, never silently embedded.
         """
-        A = self._check_slices(A)
+        A = self._check_slices(A, finite=False)
         band = ErrorBand.of(threshold)
         if max_growth is not None and max_growth < 0:
             raise FuzzyQError(f"max_growth must be >= 0, got {max_growth}")
         projected = self.project(A)
+        if not np.isfinite(projected).all():
+            raise FuzzyQError("A contains NaN or inf (or values so large that its projection overflows)")
         rows = self._rows_from_projection(projected)
-        error = self._slices(self.core, rows) - A
-        fit = _Fit(self.core, rows, error, band.violation(error, self.mode))
+        error = self._slices(self.core, rows)
+        error -= A
+        low, high = _slice_extremes(error, self.mode)
+        if not (np.isfinite(low).all() and np.isfinite(high).all()):
+            raise FuzzyQError("A contains NaN or inf (or values so large that the fit's error overflows)")
+        fit = _Fit(self.core, rows, error, band.violation(error, self.mode, extremes=(low, high)))
         budget = A.shape[self.mode] if max_growth is None else max_growth
         grown = self._grow(A, projected, band, fit, budget) if grow_rank else 0
         accepted = np.flatnonzero(fit.violation == 0.0)
@@ -202,7 +211,9 @@ class ModeAdapter:
         bases = (*self.bases[: self.mode], basis, *self.bases[self.mode + 1 :])
         return Adaption(fit.core, bases, self.mode, accepted, rejected, slice_errors, grown)
 
-    def _check_slices(self, A: np.ndarray) -> np.ndarray:
+    def _check_slices(self, A: np.ndarray, finite: bool = True) -> np.ndarray:
+        """``A`` as floats, checked against the rule base's shape (and finite, unless the caller checks that from
+        the fit's error, which already reads every entry)."""
         A = np.asarray(A, dtype=float)
         expected = [basis.shape[0] for basis in self.bases]
         if A.ndim != len(expected) or any(
@@ -211,7 +222,7 @@ class ModeAdapter:
             expected[self.mode] = -1
             raise FuzzyQError(f"A has shape {A.shape}; it must match the rule base {tuple(expected)} except in mode "
                               f"{self.mode}")
-        if not np.isfinite(A).all():
+        if finite and not np.isfinite(A).all():
             raise FuzzyQError("A contains NaN or inf")
         return A
 

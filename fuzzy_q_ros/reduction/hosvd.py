@@ -6,10 +6,12 @@ B^r = B ×_1 U_1ᵀ ... ×_N U_Nᵀ of shape (r_1, ..., r_N). Inference then run
 m_n^r = U_nᵀ m_n (eq. 8).
 
 Numerics. The n-mode unfoldings B_(n) are short and wide (I_n rows, ∏_{k≠n} I_k columns), so the left singular
-vectors come from the tiny Gram matrix B_(n) B_(n)ᵀ (an I_n × I_n symmetric eigenproblem). Eigenvalues of a Gram
-matrix carry an absolute error of about eps·σ_max², which would make small singular values inaccurate (a zero one
-would come out near 1e-8·σ_max). So every singular value is recomputed as the norm of the projection of the
-unfolding on its singular vector, σ_{n,i} = ‖u_{n,i}ᵀ B_(n)‖, which is accurate to about eps·σ_max absolutely.
+vectors come from the tiny Gram matrix B_(n) B_(n)ᵀ (an I_n × I_n symmetric eigenproblem), accumulated by BLAS
+rank-k updates in one pass over B without forming the unfolding. Eigenvalues of a Gram matrix carry an absolute
+error of about eps·σ_max², which would make small singular values inaccurate (a zero one would come out near
+1e-8·σ_max), and mix their eigenvectors. So the singular values at least 0.01·σ_max are the eigenvalues' square
+roots (accurate to about 1e-13·σ_max), and the rest come from the same decomposition of the unfolding projected on
+their eigenvectors' subspace, σ_{n,i} = σ_i(V_sᵀ B_(n)), which is accurate to about eps·σ_max absolutely.
 
 References
 ----------
@@ -30,7 +32,7 @@ import numpy as np
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
-from fuzzy_q_ros.reduction.tensor import multi_mode_product, orthonormalise, unfold
+from fuzzy_q_ros.reduction.tensor import mode_gram, mode_product, multi_mode_product, orthonormalise
 
 ZERO_RTOL = 1e-12
 """Exact reduction discards a singular value when it is at most ``ZERO_RTOL · ‖B‖_F`` (Definition 1's "zero").
@@ -40,24 +42,32 @@ three orders of magnitude while a discarded value changes no consequent by more 
 """
 
 
+EIGENVALUE_FLOOR = 1e-4
+"""A mode's singular value is the square root of its Gram eigenvalue when that is at least this fraction of the
+largest (σ ≥ 0.01·σ_max: the eigenvalue's absolute error of a few eps·σ_max² moves σ by under 1e-13·σ_max);
+below it, σ is recomputed from the projection of the unfolding."""
+
+
 def mode_basis(tensor: np.ndarray, mode: int) -> tuple[np.ndarray, np.ndarray]:
     """All left singular vectors (I_n, I_n) and singular values (I_n,) of B_(n), descending.
 
-    The vectors are the eigenvectors of the Gram matrix B_(n) B_(n)ᵀ; the values are recomputed as
-    ‖u_iᵀ B_(n)‖ (accurate for small values, see the module notes). Each vector's largest entry is made positive.
+    The vectors are the eigenvectors of the Gram matrix B_(n) B_(n)ᵀ (:func:`mode_gram`, one pass over B). A value
+    whose eigenvalue is at least ``EIGENVALUE_FLOOR`` of the largest is its square root. The eigenvectors of the
+    smaller ones span the right subspace but mix within it at eps·σ_max² / gap, so B is projected on that subspace
+    (B ×_n V_sᵀ, a tensor k/I_n the size of B) and the same decomposition of the projection, now relative to its own
+    largest value, gives their vectors and values (see the module notes); the recursion ends because the largest
+    value of each projection is never small. Each vector's largest entry is made positive.
     """
-    if mode == tensor.ndim - 1:
-        rows = tensor.reshape(-1, tensor.shape[mode])
-        gram = rows.T @ rows
-        _, vectors = np.linalg.eigh(gram)
-        values = np.linalg.norm(rows @ vectors, axis=0)
-    else:
-        wide = unfold(tensor, mode)
-        gram = wide @ wide.T
-        _, vectors = np.linalg.eigh(gram)
-        values = np.linalg.norm(vectors.T @ wide, axis=1)
+    eigenvalues, vectors = np.linalg.eigh(mode_gram(tensor, mode))
+    eigenvalues, vectors = eigenvalues[::-1], vectors[:, ::-1]
+    values = np.sqrt(np.maximum(eigenvalues, 0.0))
+    small = eigenvalues < EIGENVALUE_FLOOR * max(float(eigenvalues[0]), 0.0)
+    if np.any(small):
+        inner_vectors, inner_values = mode_basis(mode_product(tensor, vectors[:, small].T, mode), mode)
+        vectors[:, small] = vectors[:, small] @ inner_vectors
+        values[small] = inner_values
     order = np.argsort(-values, kind="stable")
-    vectors, values = vectors[:, order], values[order]
+    vectors, values = np.ascontiguousarray(vectors[:, order]), values[order]
     peaks = np.argmax(np.abs(vectors), axis=0)
     vectors *= np.where(vectors[peaks, np.arange(vectors.shape[1])] < 0, -1.0, 1.0)
     return vectors, values

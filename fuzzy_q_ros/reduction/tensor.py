@@ -31,6 +31,36 @@ def unfold(tensor: np.ndarray, mode: int) -> np.ndarray:
     return np.moveaxis(tensor, mode, 0).reshape(tensor.shape[mode], -1)
 
 
+GRAM_BLOCK_ELEMENTS = 1 << 16
+"""Entries of B copied per block by :func:`mode_gram` (512 KiB of float64: the block stays in cache while it is
+multiplied, so B is read from memory once per mode)."""
+
+
+def mode_gram(tensor: np.ndarray, mode: int) -> np.ndarray:
+    """The Gram matrix B_(n) B_(n)ᵀ of the n-mode unfolding, shape (I_n, I_n), without forming B_(n).
+
+    B (C-contiguous) is viewed as (A, I_n, C) with A = ∏_{k<n} I_k and C = ∏_{k>n} I_k, so B_(n) B_(n)ᵀ =
+    Σ_a B[a] B[a]ᵀ. When C is large each B[a] is already a contiguous (I_n, C) matrix; otherwise blocks of
+    consecutive a are laid out as (I_n, block·C) in a small buffer. Either way the products are BLAS rank-k
+    updates on data in cache, and the cost is one pass over B instead of the copy that ``unfold`` makes.
+    """
+    tensor = np.ascontiguousarray(tensor)
+    size = tensor.shape[mode]
+    before = math.prod(tensor.shape[:mode])
+    after = math.prod(tensor.shape[mode + 1 :])
+    if after == 1:
+        rows = tensor.reshape(before, size)
+        return rows.T @ rows
+    blocks = tensor.reshape(before, size, after)
+    per_block = max(1, GRAM_BLOCK_ELEMENTS // (size * after))
+    gram = np.zeros((size, size))
+    for start in range(0, before, per_block):
+        chunk = blocks[start : start + per_block]
+        wide = chunk[0] if chunk.shape[0] == 1 else np.moveaxis(chunk, 1, 0).reshape(size, -1)
+        gram += wide @ wide.T
+    return gram
+
+
 def mode_product(tensor: np.ndarray, matrix: np.ndarray, mode: int) -> np.ndarray:
     """The n-mode product B ×_n M for M of shape (J, I_n): the result has I_n replaced by J (C-contiguous)."""
     before = math.prod(tensor.shape[:mode])

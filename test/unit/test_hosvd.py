@@ -14,7 +14,7 @@ from tensorly.decomposition import tucker
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.reduction.hosvd import ZERO_RTOL, hosvd, ranks_for_tolerance, reduce_factored
-from fuzzy_q_ros.reduction.tensor import multi_mode_product, unfold
+from fuzzy_q_ros.reduction.tensor import GRAM_BLOCK_ELEMENTS, mode_gram, multi_mode_product, unfold
 
 
 def low_rank_tensor(rng: np.random.Generator, shape: tuple[int, ...], ranks: tuple[int, ...]) -> np.ndarray:
@@ -68,6 +68,34 @@ def test_singular_values_match_numpy_svd_of_every_unfolding() -> None:
         reference = np.linalg.svd(unfold(tensor, mode), compute_uv=False)
         np.testing.assert_allclose(values[: reference.size], reference, rtol=0, atol=1e-11 * reference[0])
         assert values.shape == (tensor.shape[mode],)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.lists(st.integers(1, 9), min_size=1, max_size=6), st.data())
+def test_mode_gram_is_the_gram_matrix_of_the_unfolding(seed: int, shape: list[int], data: st.DataObject) -> None:
+    tensor = np.random.default_rng(seed).standard_normal(shape)
+    mode = data.draw(st.integers(0, len(shape) - 1))
+    wide = unfold(tensor, mode)
+    np.testing.assert_allclose(mode_gram(tensor, mode), wide @ wide.T, rtol=1e-12, atol=1e-12 * np.sum(tensor**2))
+
+
+def test_mode_gram_sums_every_block_of_a_tensor_larger_than_one_block() -> None:
+    tensor = np.random.default_rng(8).standard_normal((3 * GRAM_BLOCK_ELEMENTS // 40 + 7, 5, 8))
+    wide = unfold(tensor, 1)
+    np.testing.assert_allclose(mode_gram(tensor, 1), wide @ wide.T, rtol=1e-12)
+
+
+def test_singular_values_spanning_twelve_decades_match_numpy_svd() -> None:
+    rng = np.random.default_rng(5)
+    shape = (7, 6, 5, 8)
+    bases = [np.linalg.qr(rng.standard_normal((size, size)))[0] for size in shape]
+    core = rng.standard_normal(shape) * np.logspace(0, -12, shape[0])[:, None, None, None]
+    tensor = multi_mode_product(core, bases)
+    reduced = hosvd(tensor)
+    for mode, values in enumerate(reduced.singular_values):
+        reference = np.linalg.svd(unfold(tensor, mode), compute_uv=False)
+        np.testing.assert_allclose(values, reference, rtol=0, atol=1e-13 * reference[0])
+    assert reduced.singular_values[0][-1] < 1e-10 * reduced.singular_values[0][0]
 
 
 @settings(max_examples=25, deadline=None)
