@@ -23,6 +23,7 @@ import numpy as np
 
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.task import LAYOUTS, MIXED_LAYOUTS, MIXED_OBSTACLES
+from sim_node.world_config import scaled_length
 
 if TYPE_CHECKING:
     from sim_node.world_config import WorldConfig
@@ -32,6 +33,11 @@ MAX_TRIES = 2000
 CANDIDATE_BATCH = 32
 CLUTTERED_COUNT = 14
 CLUTTERED_SIZE_MAX = 0.45
+"""The largest size of a ``cluttered`` obstacle for the omni robot (m); scaled by the robot's layout scale."""
+CORRIDOR_HALF_WIDTH = 0.8
+CORRIDOR_HALF_THICKNESS = 0.1
+"""Half the width of the ``corridor`` and half the thickness of its walls for the omni robot (m); scaled by the
+robot's layout scale."""
 
 
 @dataclass(frozen=True)
@@ -122,25 +128,28 @@ def episode_layout(config: WorldConfig, rng: np.random.Generator, fixed: Layout 
         count = int(rng.integers(MIXED_OBSTACLES[0], MIXED_OBSTACLES[1] + 1)) if name == "random" else count
     if name in ("random", "cluttered"):
         start, goal = _start_goal(config, rng, Layout(config.arena_size))
-        count, size_max = (count, config.obstacle_size_max) if name == "random" else (CLUTTERED_COUNT,
-                                                                                     CLUTTERED_SIZE_MAX)
+        count, size_max = ((count, config.obstacle_size_max) if name == "random" else
+                           (CLUTTERED_COUNT, scaled_length(CLUTTERED_SIZE_MAX, config.layout_scale)))
         obstacles = _random_obstacles(config, rng, count, size_max, (start, goal))
         return Layout(config.arena_size, obstacles, start, goal, f"random:{count}" if name == "random" else name)
-    base = Layout(config.arena_size, named_obstacles(name, config.arena_size))
+    base = Layout(config.arena_size, named_obstacles(name, config.arena_size, config.layout_scale))
     start, goal = _start_goal(config, rng, base)
     return Layout(base.arena_size, base.obstacles, start, goal, name)
 
 
-def named_obstacles(name: str, arena_size: float) -> tuple[Obstacle, ...]:
+def named_obstacles(name: str, arena_size: float, scale: float) -> tuple[Obstacle, ...]:
     """The fixed obstacles of a named layout: ``empty`` (none) or ``corridor``.
 
-    ``corridor``: two thin walls parallel to x, 5/8 of the arena long, 1.6 m apart, forming a corridor through the
-    middle with open ends 3/16 of the arena wide at both sides.
+    ``corridor``: two thin walls parallel to x, 5/8 of the arena long, ``2 CORRIDOR_HALF_WIDTH`` (1.6 m for the omni
+    robot) apart, forming a corridor through the middle with open ends 3/16 of the arena wide at both sides; its width
+    and wall thickness are scaled by the robot's layout ``scale`` (:attr:`WorldConfig.layout_scale`).
     """
     if name == "empty":
         return ()
     if name == "corridor":
-        half_length, half_thickness, half_width = arena_size * 5.0 / 16.0, 0.1, 0.8
+        half_length = arena_size * 5.0 / 16.0
+        half_thickness = scaled_length(CORRIDOR_HALF_THICKNESS, scale)
+        half_width = scaled_length(CORRIDOR_HALF_WIDTH, scale)
         offset = half_width + half_thickness
         return tuple(Obstacle("box", 0.0, side * offset, (half_length, half_thickness)) for side in (-1.0, 1.0))
     raise FuzzyQError(f"layout must be one of {LAYOUTS}, got {name!r}")

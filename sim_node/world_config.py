@@ -52,9 +52,10 @@ class WorldConfig:
     ----------
     arena_size : inner side length of the square walled arena (m).
     layout : ``random`` (``obstacle_count`` obstacles redrawn every episode), ``cluttered`` (14 smaller random
-        obstacles, 0.3-0.45 m, redrawn every episode), ``corridor`` (two fixed walls forming a corridor),
-        ``empty`` or ``mixed`` (each episode one of ``random`` with 4-10 obstacles, ``cluttered``, ``corridor``,
-        drawn from the episode seed). Start and goal are drawn from the episode seed in every layout.
+        obstacles, 0.3-0.45 m for the omni robot, redrawn every episode), ``corridor`` (two fixed walls forming a
+        corridor 1.6 m wide for the omni robot), ``empty`` or ``mixed`` (each episode one of ``random`` with 4-10
+        obstacles, ``cluttered``, ``corridor``, drawn from the episode seed); the named layouts' lengths follow the
+        robot (:attr:`layout_scale`). Start and goal are drawn from the episode seed in every layout.
     obstacle_count : number of obstacles in the ``random`` layout.
     obstacle_size_min, obstacle_size_max : range of a cylinder's radius and of a box's half side lengths (m).
     box_fraction : probability that a random obstacle is a box rather than a cylinder.
@@ -162,25 +163,53 @@ class WorldConfig:
         """Length of the arena's diagonal (m): the largest goal distance."""
         return self.arena_size * math.sqrt(2.0)
 
+    @property
+    def layout_scale(self) -> float:
+        """The robot's radius over the omni robot's (:data:`~fuzzy_q_ros.task.ROBOT_RADIUS`): the factor every length
+        of a layout given for the omni robot is scaled by (:func:`scaled_length`), 1 for the omni robot."""
+        return self.robot_radius / ROBOT_RADIUS
+
+
+LAYOUT_LENGTHS = ("arena_size", "obstacle_size_min", "obstacle_size_max", "min_gap", "clearance",
+                  "min_start_goal_distance", "goal_radius")
+"""The :class:`WorldConfig` fields that are lengths of the layout: a robot's preset scales them from the omni robot's
+defaults (:func:`scaled_layout`), as :mod:`sim_node.layouts` scales the lengths of the named layouts."""
+
+
+def scaled_length(length: float, scale: float) -> float:
+    """``length`` (m, as given for the omni robot) times ``scale``, rounded to two significant figures: the one rule
+    by which a layout's lengths follow the robot (:attr:`WorldConfig.layout_scale`)."""
+    return float(f"{length * scale:.2g}")
+
+
+def scaled_layout(scale: float) -> dict[str, float]:
+    """The :data:`LAYOUT_LENGTHS` of the default (omni) world, each scaled by ``scale`` (:func:`scaled_length`)."""
+    defaults = WorldConfig()
+    return {name: scaled_length(getattr(defaults, name), scale) for name in LAYOUT_LENGTHS}
+
+
+DIFF_DRIVE_RADIUS = 0.105
+"""The differential-drive robot's radius (m), TurtleBot3 Burger's."""
 
 ROBOT_PRESETS: dict[str, dict[str, object]] = {
     "omni": {},
     "diff_drive": {
-        "robot": "diff_drive", "robot_radius": 0.105, "max_speed": 0.22, "max_yaw_rate": 2.84, "num_rays": 360,
-        "ray_range": 3.5, "ray_range_min": 0.12,
-        "arena_size": 4.2, "obstacle_size_min": 0.16, "obstacle_size_max": 0.37, "min_gap": 0.26, "clearance": 0.16,
-        "min_start_goal_distance": 1.6, "goal_radius": 0.16, "sweep_spacing": 0.05,
-        "control_period": 0.5, "step_limit": 240,
+        "robot": "diff_drive", "robot_radius": DIFF_DRIVE_RADIUS, "max_speed": 0.22, "max_yaw_rate": 2.84,
+        "num_rays": 360, "ray_range": 3.5, "ray_range_min": 0.12, **scaled_layout(DIFF_DRIVE_RADIUS / ROBOT_RADIUS),
+        "sweep_spacing": 0.05, "control_period": 0.5, "step_limit": 240,
     },
 }
 """The :class:`WorldConfig` fields of each robot that differ from the defaults (the defaults are the omni robot's).
 
 ``diff_drive`` is TurtleBot3-Burger-like (radius 0.105 m, 0.22 m/s, 2.84 rad/s, a 360-beam 0.12-3.5 m lidar) in the
-default layout scaled to it: every length of the layout (arena, obstacle sizes, gaps, clearance, start-goal
-distance, goal radius) times its radius ratio 0.105 / 0.2 = 0.525, rounded, so that the arena is the same 40 robot
-radii across with the same obstacles in robot radii; a control period of 0.5 s, so that a step at full speed covers
-0.11 m = 1.05 radii (the omni robot: 0.25 m = 1.25 radii), and a step limit of 240 steps, so that an episode allows
-the same path length in radii as the omni robot's 200 steps (docs/decisions/0018-diff-drive-design.md)."""
+default layout scaled to it: every length of the layout (:data:`LAYOUT_LENGTHS`: arena, obstacle sizes, gaps,
+clearance, start-goal distance, goal radius) times its radius ratio 0.105 / 0.2 = 0.525, rounded to two significant
+figures (:func:`scaled_layout`: a 4.2 m arena, obstacles of 0.16-0.37 m, gaps of 0.26 m, ...), so that the arena is
+the same 40 robot radii across with the same obstacles in robot radii; the named layouts (``cluttered``,
+``corridor``) scale their lengths by the same ratio (:attr:`WorldConfig.layout_scale`), so every layout exists for
+every robot; a control period of 0.5 s, so that a step at full speed covers 0.11 m = 1.05 radii (the omni robot:
+0.25 m = 1.25 radii), and a step limit of 240 steps, so that an episode allows the same path length in radii as the
+omni robot's 200 steps (docs/decisions/0018-diff-drive-design.md)."""
 
 
 def robot_world(robot: str = "omni", **overrides: object) -> WorldConfig:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections import deque
 
@@ -11,9 +12,10 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fuzzy_q_ros.errors import FuzzyQError
-from fuzzy_q_ros.task import MIXED_LAYOUTS, MIXED_OBSTACLES
-from sim_node.layouts import CLUTTERED_COUNT, Layout, Obstacle
+from fuzzy_q_ros.task import LAYOUTS, MIXED_LAYOUTS, MIXED_OBSTACLES, ROBOTS
+from sim_node.layouts import CLUTTERED_COUNT, CLUTTERED_SIZE_MAX, Layout, Obstacle, episode_layout
 from sim_node.world import World, WorldConfig
+from sim_node.world_config import ROBOT_PRESETS, robot_world
 
 RAY_TOLERANCE = 1e-6
 
@@ -194,10 +196,11 @@ def free_cells_connected(layout: Layout, radius: float, cell: float = 0.04) -> b
     return False
 
 
-@settings(max_examples=20, deadline=None)
-@given(seed=st.integers(0, 2**32), layout=st.sampled_from(["random", "cluttered", "corridor", "mixed"]))
-def test_placement_never_blocks_start_or_goal(seed: int, layout: str) -> None:
-    config = WorldConfig(layout=layout)
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32), layout=st.sampled_from(["random", "cluttered", "corridor", "mixed"]),
+       robot=st.sampled_from(ROBOTS))
+def test_placement_never_blocks_start_or_goal(seed: int, layout: str, robot: str) -> None:
+    config = robot_world(robot, layout=layout)
     with World(config) as world:
         world.reset(seed)
         arena = world.layout
@@ -260,3 +263,65 @@ def test_mixed_draws_its_layouts_per_episode_from_the_seed_and_the_others_are_un
             assert count == CLUTTERED_COUNT
     assert {name for name, *_ in episodes("cluttered", 5, 3)} == {"cluttered"}
     assert {name for name, *_ in episodes("random", 5, 3)} == {f"random:{WorldConfig().obstacle_count}"}
+
+
+def layout_digest(layout: Layout) -> str:
+    """The first 16 hex digits of the SHA-256 of everything a layout holds, floats by their repr."""
+    parts = [layout.name, repr(layout.arena_size), repr(layout.start), repr(layout.goal)]
+    parts += [repr((o.kind, o.x, o.y, o.half_extents, o.yaw)) for o in layout.obstacles]
+    return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+
+
+WORLDS_BEFORE_SCALING = {
+    ("omni", "random"): ["f06f203e99a14cbd", "322a4403fbe0595b", "effd16b6be40e1dd", "0db382b718da128e"],
+    ("omni", "empty"): ["d54fa4f32efc4d2c", "83dea0d03d03fcad", "dfd7c3e370978c0b", "547856b2746eb8b3"],
+    ("omni", "corridor"): ["b130f1d86bce9ed2", "589a52f9b937ad43", "a6c95348c69d8cb3", "90b66f16336d64ff"],
+    ("omni", "cluttered"): ["449c1a5626334f77", "95008a2975d85560", "8e218109fc7194a4", "02dee489f5fe47e0"],
+    ("omni", "mixed"): ["ed171071a2a5739e", "ea7c82b8cac6bee4", "ea30abaa7c3318df", "1ddb5db9ad0610ee"],
+    ("diff_drive", "random"): ["6fa572e489ed5938", "0319ef51e5cd6477", "181928e82a124f42", "300bfa31797adf4e"],
+    ("diff_drive", "empty"): ["480a156ecbb86ca8", "0a4d02732f262941", "7338fbd061a49677", "7451d8a946ae8d23"],
+}
+"""Digests of the worlds of seeds 0, 1, 7 and 9e6 as the layouts drew them before the named layouts followed the
+robot's scale: the omni robot's every layout, and the layouts the diff-drive robot already had."""
+
+
+@pytest.mark.parametrize(("robot", "layout"), sorted(WORLDS_BEFORE_SCALING))
+def test_the_worlds_that_existed_are_drawn_as_before(robot: str, layout: str) -> None:
+    config = robot_world(robot, layout=layout)
+    drawn = [layout_digest(episode_layout(config, np.random.default_rng(seed))) for seed in (0, 1, 7, 9_000_000)]
+    assert drawn == WORLDS_BEFORE_SCALING[robot, layout]
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_every_layout_places_for_every_robot(robot: str, layout: str) -> None:
+    """300 seeds of every layout of every robot place, with the layout's gaps and clearances in that robot's scale."""
+    config = robot_world(robot, layout=layout)
+    margin = config.robot_radius + config.clearance
+    for seed in range(300):
+        arena = episode_layout(config, np.random.default_rng(seed))
+        assert arena.arena_size == config.arena_size
+        assert arena.free_distance(*arena.start[:2]) >= margin and arena.free_distance(*arena.goal) >= margin
+        if arena.name == "cluttered":
+            assert len(arena.obstacles) == CLUTTERED_COUNT
+            assert max(max(o.half_extents) for o in arena.obstacles) <= CLUTTERED_SIZE_MAX * config.layout_scale + 0.01
+        if arena.name != "corridor":
+            for i, a in enumerate(arena.obstacles):
+                assert arena.wall_distance(a.x, a.y) - a.bounding_radius >= config.min_gap
+                for b in arena.obstacles[i + 1:]:
+                    assert math.dist((a.x, a.y), (b.x, b.y)) - a.bounding_radius - b.bounding_radius >= config.min_gap
+
+
+def test_the_named_layouts_are_the_same_in_robot_radii() -> None:
+    """The diff-drive corridor is the omni corridor with every length times the radius ratio (to 2 significant
+    figures), and its preset's layout lengths are the omni defaults scaled the same way (hand-computed)."""
+    omni, diff = robot_world("omni", layout="corridor"), robot_world("diff_drive", layout="corridor")
+    assert diff.layout_scale == pytest.approx(0.525) and omni.layout_scale == 1.0
+    walls = {robot: episode_layout(config, np.random.default_rng(3)).obstacles
+             for robot, config in (("omni", omni), ("diff_drive", diff))}
+    assert [(o.y, o.half_extents) for o in walls["omni"]] == [(-0.9, (2.5, 0.1)), (0.9, (2.5, 0.1))]
+    assert [v for o in walls["diff_drive"] for v in (o.y, *o.half_extents)] == pytest.approx(
+        [-0.472, 1.3125, 0.052, 0.472, 1.3125, 0.052])
+    lengths = {"arena_size": 4.2, "obstacle_size_min": 0.16, "obstacle_size_max": 0.37, "min_gap": 0.26,
+               "clearance": 0.16, "min_start_goal_distance": 1.6, "goal_radius": 0.16}
+    assert {name: ROBOT_PRESETS["diff_drive"][name] for name in lengths} == lengths
