@@ -68,12 +68,21 @@ class Attacker:
         self.step = self.node.create_publisher(DiagnosticArray, cv.STEP_TOPIC, cv.STATE_QOS)
         self.command = self.node.create_publisher(TwistStamped, cv.CMD_VEL_TOPIC, cv.COMMAND_QOS)
         self.learner_commands: list[bytes] = []
-        self.node.create_subscription(LaserScan, cv.SCAN_TOPIC, self.on_scan, cv.STATE_SUBSCRIPTION_QOS, raw=True)
+        self.scan_reader = self.node.create_subscription(LaserScan, cv.SCAN_TOPIC, self.on_scan,
+                                                         cv.STATE_SUBSCRIPTION_QOS, raw=True)
         self.node.create_subscription(TwistStamped, cv.CMD_VEL_TOPIC, self.on_command, cv.COMMAND_QOS, raw=True)
         self.node.create_subscription(DiagnosticArray, cv.DIAGNOSTICS_TOPIC, self.on_diagnostics,
                                       QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+
+    def join(self, deadline: float) -> None:
+        """Once this node reads the sim's /scan (its own scan writer and the sim's matched), subscribe to
+        /fuzzy_q/episode: the learner holds its first command until that reader is there (``episode_subscribers``),
+        so no step goes by unseen while discovery with the sim is still under way (on a loaded machine it can
+        finish well after discovery with the learner)."""
+        while self.scan_reader.get_publisher_count() < 2:
+            assert time.monotonic() < deadline, "the sim's /scan never matched the attacker"
+            self.executor.spin_once(timeout_sec=0.05)
         self.node.create_subscription(DiagnosticArray, cv.EPISODE_TOPIC, lambda _msg: None, cv.STATE_QOS)
-        """Last: the learner holds its first command until this reader is there (``episode_subscribers``)."""
 
     def on_scan(self, data: bytes) -> None:
         """A step of the sim (not one of the attacker's own scans, all off the sim's next stamps): attack."""
@@ -159,6 +168,7 @@ def run_attacked(context: object, tmp_path: Path, attack: Callable[[Attacker, in
     attacker = Attacker(context, attack, replay)
     try:
         deadline = time.monotonic() + TIMEOUT_S
+        attacker.join(deadline)
         while not attacker.done():
             assert time.monotonic() < deadline, f"training did not finish under attack: {attacker.counters}"
             assert sim.poll() is None and learner.poll() is None, "a node died under attack"
