@@ -29,6 +29,10 @@ learner_node:
     distance_centres: [0.0, 0.3, 1.0, 3.0]  # m
     memory: true                         # previous heading relative to the goal bearing as a state dimension
     memory_centres: [-3.141592653589793, -1.5707963267948966, 0.0, 1.5707963267948966, 3.141592653589793]
+    progress: false                      # progress deficit (goal distance minus the episode's best) as a state dimension
+    progress_centres: [0.0, 0.5, 2.0]    # m
+    side: false                          # follow side (-1 right, 0 none, +1 left) as a state dimension
+    side_centres: [-1.0, 0.0, 1.0]
     actions: 16                          # goal-relative headings
     robot_radius: 0.2                    # m, subtracted from the ranges
     max_speed: 2.5                       # m/s of every action
@@ -47,3 +51,4 @@ learner_node:
     seed: 0                              # exploration seed
     replay_ratio: 0                      # transitions replayed from the buffer after each learning step (0 = no replay)
     replay_capacity: 100000              # transitions the replay buffer holds (the newest)
+    n_step: 1                            # n of the multi-step target (1 = eq. 7's one-step target)

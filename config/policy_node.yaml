@@ -23,5 +23,9 @@ policy_node:
     distance_centres: [0.0, 0.3, 1.0, 3.0]
     memory: true
     memory_centres: [-3.141592653589793, -1.5707963267948966, 0.0, 1.5707963267948966, 3.141592653589793]
+    progress: false
+    progress_centres: [0.0, 0.5, 2.0]
+    side: false
+    side_centres: [-1.0, 0.0, 1.0]
     actions: 16
     robot_radius: 0.2             # m, subtracted from the ranges (TurtleBot3 Burger: 0.105)

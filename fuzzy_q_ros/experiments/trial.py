@@ -18,8 +18,10 @@ A sweep specification (YAML or a mapping) names the parameters of every trial::
 
 Parameters: ``learner`` (``full``, ``reduced``, ``scratch``, or a peer: ``dqn``, ``ppo``, ``td3``), ``observation`` and
 ``wall_seconds`` (peers), ``steps``, ``layout``, ``obstacles``, ``ranks``,
-``eval_episodes``, ``eval_seed``, ``held_out_every`` (a fuzzy learner's held-out curve), ``design.<field>`` (a
-:class:`~fuzzy_q_ros.navigation.state.StateDesign` field),
+``eval_episodes``, ``eval_seed``, ``eval_worlds`` (named worlds the trained learner is also evaluated on,
+:data:`~fuzzy_q_ros.navigation.defaults.EVAL_WORLDS`), ``held_out_every`` (a fuzzy learner's held-out curve),
+``design_name`` (a named design, :data:`~fuzzy_q_ros.navigation.designs.DESIGNS`), ``design.<field>`` (a
+:class:`~fuzzy_q_ros.navigation.state.StateDesign` field over it),
 ``hyper.<field>`` (an :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig` field, over
 :func:`~fuzzy_q_ros.navigation.defaults.learner_config`; of a peer, one of
 :data:`~fuzzy_q_ros.experiments.peer_settings.TUNABLE` over its RL Baselines3 Zoo entry).
@@ -51,14 +53,15 @@ from fuzzy_q_ros.navigation.defaults import (
     DEFAULT_RANKS,
     DEFAULT_STEPS,
     EVAL_SEED,
+    EVAL_WORLDS,
     FINAL_EVAL_EPISODES,
     OBSERVATIONS,
     PEERS,
     TRIAL_LEARNERS,
     learner_config,
 )
-from fuzzy_q_ros.navigation.designs import full_consequents
-from fuzzy_q_ros.navigation.evaluation import evaluate, greedy_success
+from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, RECIPES, design_named, full_consequents
+from fuzzy_q_ros.navigation.evaluation import EvaluationResult, evaluate, greedy_success
 from fuzzy_q_ros.navigation.lifecycle import check_ranks, refuse_unholdable
 from fuzzy_q_ros.navigation.metrics import steps_to
 from fuzzy_q_ros.navigation.state import StateDesign
@@ -98,9 +101,10 @@ class Trial:
     layout: str = LAYOUTS[0]
     """World layout of training and evaluation."""
     obstacles: int = OBSTACLE_COUNT
-    ranks: tuple[int, ...] = DEFAULT_RANKS
+    ranks: tuple[int, ...] = ()
     """Ranks (state modes, then the action) of a ``reduced`` learner's HOSVD, or of the reduced form a ``scratch``
-    learner learns in (its recipe's other settings kept)."""
+    learner learns in (its recipe's other settings kept); () gives the ranks of the named design's recipe
+    (:data:`~fuzzy_q_ros.navigation.designs.RECIPES`; :data:`DEFAULT_RANKS` for the default design)."""
     eval_episodes: int = FINAL_EVAL_EPISODES
     eval_seed: int = EVAL_SEED
     observation: str = OBSERVATIONS[0]
@@ -108,9 +112,12 @@ class Trial:
     wall_seconds: float = 0.0
     """A peer's training wall-clock budget in seconds, which then replaces ``steps`` (0: ``steps``; a fuzzy learner
     takes only 0)."""
+    design_name: str = DESIGN_NAMES[0]
+    """The named design (:data:`~fuzzy_q_ros.navigation.designs.DESIGNS`) of a fuzzy learner; ``scratch`` learns it
+    by its recipe (:func:`~fuzzy_q_ros.navigation.lifecycle.form_recipe`), at ``ranks`` (one per mode of the design).
+    Left out of the trial's parameters when ``default``, so that the trials without it keep their ids."""
     design: Mapping[str, Any] = field(default_factory=dict)
-    """:class:`StateDesign` fields that differ from the default design (of any fuzzy learner but ``scratch``; a peer
-    takes none, nor ``ranks``)."""
+    """:class:`StateDesign` fields that differ from the named design (a peer takes none, nor ``ranks``)."""
     hyper: Mapping[str, Any] = field(default_factory=dict)
     """:class:`FQLConfig` fields over :func:`learner_config` (steps, seed); of a peer, its hyper-parameters over its
     zoo entry (:func:`~fuzzy_q_ros.experiments.peer_settings.checked_overrides`)."""
@@ -118,6 +125,9 @@ class Trial:
     """A fuzzy learner's held-out learning curve: its greedy success on the first :data:`HELD_OUT_EPISODES` of the
     trial's evaluation worlds every this many learning steps (0: none; left out of the trial's parameters, so that
     the trials without it keep their ids)."""
+    eval_worlds: tuple[str, ...] = ()
+    """Named worlds (:data:`~fuzzy_q_ros.navigation.defaults.EVAL_WORLDS`) a fuzzy learner is also evaluated on after
+    training, each on ``eval_episodes`` worlds from ``eval_seed`` (left out of the parameters when empty)."""
 
     def __post_init__(self) -> None:
         if self.learner not in LEARNERS:
@@ -135,12 +145,12 @@ class Trial:
             _integer(name, getattr(self, name), 1)
             if getattr(self, name) > most:
                 raise FuzzyQError(f"{name} must be <= {most:,}, got {getattr(self, name):,}")
-        object.__setattr__(self, "ranks", tuple(int(rank) for rank in self.ranks))
         object.__setattr__(self, "design", dict(self.design))
         object.__setattr__(self, "hyper", dict(self.hyper))
-        if self.learner == "scratch" and self.design:
-            raise FuzzyQError("learner scratch learns the default design by its recipe: it takes no design.<field>")
+        object.__setattr__(self, "eval_worlds", _names("eval_worlds", self.eval_worlds, tuple(EVAL_WORLDS)))
         design = self.state_design()
+        ranks = self.ranks or RECIPES[self.design_name].ranks
+        object.__setattr__(self, "ranks", tuple(int(rank) for rank in ranks))
         if self.learner in ("full", "reduced"):
             refuse_unholdable(full_consequents(design), f"learner {self.learner}: the full rule base of this design")
         if self.learner in ("reduced", "scratch"):
@@ -149,9 +159,9 @@ class Trial:
             if self.held_out_every:
                 raise FuzzyQError(f"learner {self.learner}: held_out_every measures a fuzzy learner's curve; a peer's "
                                   "is not measured")
-            if self.design or self.ranks != DEFAULT_RANKS:
+            if self.design or self.design_name != DESIGN_NAMES[0] or self.ranks != DEFAULT_RANKS or self.eval_worlds:
                 raise FuzzyQError(f"learner {self.learner} is a peer on the env's default features: it takes no "
-                                  "design.<field> and no ranks")
+                                  "design_name, design.<field>, ranks or eval_worlds")
             object.__setattr__(self, "hyper", checked_overrides(self.learner, self.hyper))
             return
         if self.observation != OBSERVATIONS[0] or self.wall_seconds:
@@ -163,10 +173,8 @@ class Trial:
         self.fql()
 
     def state_design(self) -> StateDesign:
-        try:
-            return StateDesign(**self.design)
-        except TypeError as error:
-            raise FuzzyQError(f"design: {error}") from None
+        """The named design with the ``design`` fields over it."""
+        return design_named(self.design_name, **self.design)
 
     def fql(self) -> FQLConfig:
         return learner_config(self.steps, self.seed, **self.hyper)
@@ -175,8 +183,10 @@ class Trial:
         """Every parameter as JSON-able values (``ranks`` a list)."""
         values = dataclasses.asdict(self)
         values["ranks"] = list(self.ranks)
-        if not self.held_out_every:
-            del values["held_out_every"]
+        values["eval_worlds"] = list(self.eval_worlds)
+        for name, absent in (("held_out_every", 0), ("design_name", DESIGN_NAMES[0]), ("eval_worlds", [])):
+            if values[name] == absent:
+                del values[name]
         return values
 
     @property
@@ -216,6 +226,9 @@ class TrialResult:
     steps_to_90: int | None = None
     """Learning steps of the held-out curve's first point at or above 90 % (None: none)."""
     steps_to_95: int | None = None
+    eval_worlds: dict[str, dict[str, float]] = field(default_factory=dict)
+    """Per named evaluation world of the trial (:data:`~fuzzy_q_ros.navigation.defaults.EVAL_WORLDS`): its
+    ``success_rate``, ``collision_rate`` and ``timeout_rate``."""
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -255,12 +268,21 @@ def run_trial(trial: Trial) -> TrialResult:
         stored = learner.value_function.stored_parameters
     result = evaluate(learner, trial.eval_episodes, trial.eval_seed, layout=trial.layout, obstacles=trial.obstacles,
                       world=world, design=design)
+    worlds = {name: _rates(evaluate(learner, trial.eval_episodes, trial.eval_seed, layout=EVAL_WORLDS[name].layout,
+                                    obstacles=EVAL_WORLDS[name].obstacles, world=world, design=design))
+              for name in trial.eval_worlds}
     curve = _thinned([(int(point["global_step"]), float(point["success_rate"])) for point in trained.curve])
     return TrialResult(trial.trial_id, trial.parameters(), result.success_rate, result.collision_rate,
                        result.timeout_rate, int(stored), trained.steps, trained.episodes,
                        trained.seconds - held_out.seconds, train_cpu_seconds, time.perf_counter() - began, curve,
                        socket.gethostname(), os.getpid(), trained.held_out, steps_to(trained.held_out, 0.9),
-                       steps_to(trained.held_out, 0.95))
+                       steps_to(trained.held_out, 0.95), worlds)
+
+
+def _rates(result: EvaluationResult) -> dict[str, float]:
+    """The success, collision and timeout rates of an evaluation."""
+    return {"success_rate": result.success_rate, "collision_rate": result.collision_rate,
+            "timeout_rate": result.timeout_rate}
 
 
 class _HeldOut:
@@ -372,6 +394,14 @@ def _mapping(spec: Mapping[str, Any], key: str) -> dict[str, Any]:
     if not isinstance(value, Mapping):
         raise FuzzyQError(f"{key} must be a mapping, got {value!r}")
     return dict(value)
+
+
+def _names(name: str, values: object, choices: tuple[str, ...]) -> tuple[str, ...]:
+    """``values`` as a tuple of distinct names among ``choices``; FuzzyQError naming ``name`` otherwise."""
+    if isinstance(values, str) or not isinstance(values, Sequence) or any(v not in choices for v in values) \
+            or len(set(values)) != len(values):
+        raise FuzzyQError(f"{name} must be a list of distinct names among {list(choices)}, got {values!r}")
+    return tuple(values)
 
 
 def _integer(name: str, value: object, low: int) -> None:

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig
 from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.task import OBSTACLE_COUNT
 
 DEFAULT_STEPS = 300_000
 """The default step budget of a training run (``fuzzy_q train``, :class:`~.training.TrainConfig`) and the run
@@ -23,6 +24,22 @@ EVAL_SEED = 10**6
 63-bit training episode seeds (:mod:`fuzzy_q_ros.navigation.training`)."""
 EVAL_EPISODES = 500
 """Episodes of ``fuzzy_q eval``."""
+
+
+class EvalWorld(NamedTuple):
+    """A world a trained policy is evaluated on: a layout (:data:`~fuzzy_q_ros.task.LAYOUTS`) and, for ``random``,
+    its obstacle count."""
+
+    layout: str
+    obstacles: int
+
+
+EVAL_WORLDS: dict[str, EvalWorld] = {"random6": EvalWorld("random", OBSTACLE_COUNT),
+                                     "obstacles10": EvalWorld("random", 10),
+                                     "cluttered": EvalWorld("cluttered", OBSTACLE_COUNT),
+                                     "corridor": EvalWorld("corridor", OBSTACLE_COUNT)}
+"""The named evaluation worlds (metric suffixes): the default random layout, the random layout with 10 obstacles,
+``cluttered`` and ``corridor`` (layouts a policy trained on ``random`` never saw)."""
 FINAL_EVAL_EPISODES = 200
 """Greedy evaluation episodes after ``fuzzy_q train``."""
 DEFAULT_RANKS = (3, 3, 3, 2, 2, 2, 3, 3, 3, 3, 6)

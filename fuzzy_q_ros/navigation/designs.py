@@ -7,6 +7,10 @@ would not fit in memory (paper §4), learned only in the reduced form (:mod:`fuz
   where the choice between passing and colliding is made), seven goal distances, nine memory headings and 32
   headings: 7^8·7·9·32 ≈ 1.16·10^10 consequents, 93 GB as float64. The reasons for this choice, measured, are in
   docs/decisions/0020-dense-design.md.
+* ``memory``: the default design with the episode's memory (:class:`~fuzzy_q_ros.navigation.state.StateDesign`
+  ``progress`` and ``side``): the progress deficit δ = d − d_best and the follow side σ, the variables of the Bug
+  family's leave condition, as two more modes: 3^8·4·5·3·3 state rules × 16 headings ≈ 18.9 M consequents, learned
+  in the reduced form at rank 2 on each new mode. The reasons, measured, are in docs/decisions/0025-memory-inputs.md.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ DESIGNS: dict[str, StateDesign] = {
         memory_centres=tuple(float(c) for c in np.linspace(-math.pi, math.pi, 9)),
         actions=32,
     ),
+    "memory": StateDesign(progress=True, side=True),
 }
 """The named designs; ``default`` first."""
 DESIGN_NAMES = tuple(DESIGNS)
@@ -93,6 +98,9 @@ RECIPES: dict[str, ScratchRecipe] = {
     "dense": ScratchRecipe(ranks=DEFAULT_RANKS, growth_threshold=None, max_parameters=None, residual_sketch=0,
                            step_size=0.3, step_size_schedule="visits", step_size_exponent=0.4,
                            step_size_horizon=50_000, steps=600_000, coarse="default"),
+    "memory": ScratchRecipe(ranks=(*DEFAULT_RANKS[:-1], 2, 2, DEFAULT_RANKS[-1]), growth_threshold=None,
+                            max_parameters=None, residual_sketch=0, step_size=0.3, step_size_schedule="visits",
+                            step_size_exponent=0.4, step_size_horizon=50_000, steps=300_000),
 }
 """The recipe of each named design."""
 

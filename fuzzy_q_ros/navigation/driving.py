@@ -22,7 +22,10 @@ greedily on a checkpoint and maps the chosen heading to the robot's command, wit
   parameter), or the design parameters' (``parameters``, checked against the checkpoint). The robot's own
   quantities (radius, speed and yaw-rate limits, control period) are always the parameters'.
 * **Memory.** The previous commanded heading, as in the learner (diff_drive: the part of it still to turn to); a new
-  goal starts a new episode (memory 0; diff_drive: the robot's own heading).
+  goal starts a new episode (memory 0; diff_drive: the robot's own heading). With the episode's memory (``progress``,
+  ``side``: the ``memory`` design) the progress deficit and the follow side come from the goal distance of
+  ``/odom`` and ``/goal_pose`` and the commands, by the learner's own
+  :class:`~fuzzy_q_ros.navigation.state.EpisodeMemory`; a new goal forgets them.
 * **Commands.** The mapping the checkpoint was trained with (``drive``, the robot the checkpoint names, see
   :func:`~fuzzy_q_ros.navigation.state.StateBuilder.command`): ``omni`` (the paper's robot):
   ``max_linear_speed · (cos θ, sin θ)`` in ``base_link``, θ the chosen heading in the robot frame. ``diff_drive``

@@ -1,6 +1,6 @@
 """The state and action design of the navigation task (paper §3.3): goal-aligned clearances, goal distance, memory.
 
-State s (N = sectors + 2 with memory, sectors + 1 without), all in the robot frame:
+State s (N = sectors + 1, + 1 with memory, + 1 with progress, + 1 with side), all in the robot frame:
 
 * ``s_0 … s_{S-1}``: the **clearance of S goal-aligned sectors**. Sector j is centred at the goal bearing
   φ + j·2π/S and spans ± π/S; its value is the smallest range among the rays inside it, minus the robot radius
@@ -13,6 +13,19 @@ State s (N = sectors + 2 with memory, sectors + 1 without), all in the robot fra
   [-π, π), centres ``memory_centres`` (default [-π, -π/2, 0, π/2, π]); 0 ("I was heading for the goal") at the
   first step of an episode. It lets the policy keep going round an obstacle on the side it chose, which breaks the
   left-right oscillation a memoryless goal-relative policy falls into in front of an obstacle.
+* then (``progress``) the **progress deficit** δ = d − d_best (m): the goal distance now minus the smallest goal
+  distance of the episode so far, this state's included (so δ >= 0, and 0 while the robot keeps reaching new best
+  distances), centres ``progress_centres``;
+* then (``side``) the **follow side** σ ∈ {−1, 0, +1}: 0 while δ = 0; in a run of states with δ > 0, the side of
+  the goal bearing (+1 left, −1 right) the last command headed to at the run's first state whose last command
+  headed to a side (not straight to or away from the goal), held until δ is 0 again; centres ``side_centres``.
+
+  δ and σ are the variables of the leave condition of the Bug family of planners (a robot follows an obstacle's
+  boundary on the side it chose until it is nearer the goal than where it started losing ground): they tell a
+  policy that has gone round a wall which way it went and how much it gave up, which the instantaneous state does
+  not, so it can keep going instead of turning back to the goal and looping. Both come from the goal distance and
+  the commands alone, so the policy node builds them from ``/odom`` and ``/goal_pose`` exactly as the learner does
+  (docs/decisions/0025-memory-inputs.md).
 
 Action u of U: a **heading relative to the goal bearing**, the core ``action_centres[u]`` = -π + 2π·u/U (u = U/2 is
 "straight to the goal"). It maps to the robot-frame velocity ``max_speed·(cos θ, sin θ)`` with θ = φ + angle,
@@ -72,6 +85,14 @@ class StateDesign:
     """Include the previous motion heading relative to the goal bearing as the last state dimension."""
     memory_centres: tuple[float, ...] = (-math.pi, -math.pi / 2.0, 0.0, math.pi / 2.0, math.pi)
     """Ruspini centres of the memory dimension (rad)."""
+    progress: bool = False
+    """Include the progress deficit δ = d − d_best of the episode as a state dimension (after the memory)."""
+    progress_centres: tuple[float, ...] = (0.0, 0.5, 2.0)
+    """Ruspini centres of the progress deficit (m)."""
+    side: bool = False
+    """Include the follow side σ (module docstring) as the last state dimension."""
+    side_centres: tuple[float, ...] = (-1.0, 0.0, 1.0)
+    """Ruspini centres of the follow side."""
     actions: int = 16
     """U, the number of goal-relative headings (>= 2)."""
     robot_radius: float = ROBOT_RADIUS
@@ -92,11 +113,12 @@ class StateDesign:
             if isinstance(value, bool) or not isinstance(value, int) or value < (1 if name == "sectors" else 2):
                 raise FuzzyQError(f"StateDesign.{name} must be an integer >= {1 if name == 'sectors' else 2}, "
                                   f"got {value!r}")
-        for name in ("clearance_centres", "distance_centres", "memory_centres"):
+        for name in ("clearance_centres", "distance_centres", "memory_centres", "progress_centres", "side_centres"):
             object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
             _centres(name, getattr(self, name))
-        if not isinstance(self.memory, bool):
-            raise FuzzyQError(f"StateDesign.memory must be a bool, got {self.memory!r}")
+        for name in ("memory", "progress", "side"):
+            if not isinstance(getattr(self, name), bool):
+                raise FuzzyQError(f"StateDesign.{name} must be a bool, got {getattr(self, name)!r}")
         if not (math.isfinite(self.robot_radius) and self.robot_radius >= 0):
             raise FuzzyQError(f"StateDesign.robot_radius must be a finite number >= 0, got {self.robot_radius!r}")
         for name in ("max_speed", "max_yaw_rate", "control_period"):
@@ -109,8 +131,8 @@ class StateDesign:
 
     @property
     def n_dimensions(self) -> int:
-        """N = S + 1 (+ 1 with memory)."""
-        return self.sectors + 1 + int(self.memory)
+        """N = S + 1 (+ 1 each with memory, progress and side)."""
+        return self.sectors + 1 + int(self.memory) + int(self.progress) + int(self.side)
 
     @property
     def action_angles(self) -> np.ndarray:
@@ -120,8 +142,10 @@ class StateDesign:
     def partitions(self) -> list[RuspiniPartition]:
         """The N state partitions in state order."""
         parts = [RuspiniPartition(self.clearance_centres)] * self.sectors + [RuspiniPartition(self.distance_centres)]
-        if self.memory:
-            parts.append(RuspiniPartition(self.memory_centres))
+        for included, centres in ((self.memory, self.memory_centres), (self.progress, self.progress_centres),
+                                  (self.side, self.side_centres)):
+            if included:
+                parts.append(RuspiniPartition(centres))
         return parts
 
     def rule_base(self) -> RuleBase:
@@ -136,7 +160,8 @@ class StateDesign:
                 and action == RuspiniPartition(self.action_angles))
 
 
-PARTITION_FIELDS = ("sectors", "clearance_centres", "distance_centres", "memory", "memory_centres", "actions")
+PARTITION_FIELDS = ("sectors", "clearance_centres", "distance_centres", "memory", "memory_centres", "progress",
+                    "progress_centres", "side", "side_centres", "actions")
 """The :class:`StateDesign` fields that fix the rule base's sets (what :meth:`StateDesign.matches` compares); the
 others are the robot's (radius, speed, yaw rate, control period)."""
 
@@ -190,19 +215,22 @@ def sector_clearances(ranges: np.ndarray, angles: np.ndarray, goal_bearing: floa
 class StateBuilder:
     """Builds the state of :class:`StateDesign` step by step and turns actions into velocity commands.
 
-    It holds the one piece of history the state needs: the robot-frame heading of the last command (diff_drive:
-    the part of it the robot still has to turn to after the step).
+    It holds the history of the episode the state needs: the robot-frame heading of the last command (diff_drive:
+    the part of it the robot still has to turn to after the step), the goal-relative angle of the last action, the
+    best goal distance and the follow side.
     """
 
     def __init__(self, design: StateDesign) -> None:
         self.design = design
         self._angles = design.action_angles
-        self._state = np.zeros(design.n_dimensions)
         self.previous_heading: float | None = None
+        self.memory = EpisodeMemory()
 
     def reset(self) -> None:
-        """Start an episode: the memory dimension reads 0 (heading for the goal) at its first state."""
+        """Start an episode: the memory dimension reads 0 (heading for the goal) at its first state, the episode's
+        best distance and follow side are forgotten."""
         self.previous_heading = None
+        self.memory = EpisodeMemory()
 
     def state(self, ranges: np.ndarray, angles: np.ndarray, goal_bearing: float, goal_distance: float) -> np.ndarray:
         """The state (N,) of one observation: K ``ranges`` (finite, m) at robot-frame ``angles`` (rad), the goal.
@@ -226,11 +254,18 @@ class StateBuilder:
                 previous = 0.0 if d.robot == "diff_drive" else goal_bearing
             memory = (previous - goal_bearing + math.pi) % TWO_PI - math.pi
             state[d.sectors + 1] = memory if memory < math.pi else -math.pi
+        if d.progress or d.side:
+            deficit, side = self.memory.update(goal_distance)
+            if d.progress:
+                state[d.sectors + 1 + int(d.memory)] = deficit
+            if d.side:
+                state[-1] = side
         return state
 
     def command(self, action: int, goal_bearing: float) -> tuple[float, float, float]:
         """The robot-frame velocity (vx, vy, wz) of ``action`` at this goal bearing; remembered for the memory."""
         heading = goal_bearing + float(self._angles[action])
+        self.memory.last_angle = float(self._angles[action])
         d = self.design
         if d.robot == "diff_drive":
             command = turn_then_drive(heading, d)
@@ -242,6 +277,28 @@ class StateBuilder:
     def straight(self, goal_bearing: float) -> tuple[float, float, float]:
         """The baseline command: full speed straight at the goal."""
         return self.command(self.design.actions // 2, goal_bearing)
+
+
+class EpisodeMemory:
+    """The progress deficit and follow side of one episode (module docstring), updated state by state."""
+
+    def __init__(self) -> None:
+        self.best_distance = math.inf
+        """The smallest goal distance of the episode so far (m)."""
+        self.side = 0.0
+        """The follow side σ of the last state."""
+        self.last_angle = 0.0
+        """The goal-relative angle (rad, [-π, π)) of the last command; 0 before the first."""
+
+    def update(self, goal_distance: float) -> tuple[float, float]:
+        """(δ, σ) of the state at ``goal_distance`` (m), which becomes part of the episode's history."""
+        self.best_distance = min(self.best_distance, goal_distance)
+        deficit = goal_distance - self.best_distance
+        if deficit <= 0.0:
+            self.side = 0.0
+        elif self.side == 0.0 and abs(self.last_angle) < math.pi:
+            self.side = float(np.sign(self.last_angle))
+        return deficit, self.side
 
 
 def turn_then_drive(heading: float, design: StateDesign) -> tuple[float, float, float]:

@@ -17,7 +17,7 @@ from fuzzy_q_ros.core.checkpoint import read_task
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.navigation.defaults import ROBOT_DESIGNS, RobotWorld, robot_design
 from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, DESIGNS
-from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.navigation.state import PARTITION_FIELDS, StateDesign
 from fuzzy_q_ros.task import MAX_SPEED, ROBOT_RADIUS, ROBOTS
 
 
@@ -26,14 +26,21 @@ def design_of(value_function: object, robot_radius: float = ROBOT_RADIUS,
     """The :class:`StateDesign` a value function's partitions describe; FuzzyQError when they fit none.
 
     ``world``, when given, supplies the robot, its radius, speed, yaw rate and control period (else the omni robot
-    with ``robot_radius`` and ``max_speed``). The last partition is the memory dimension when its centres span
-    [-π, π]; the one before it (or the last) is the goal distance; the others are the sectors (identical
-    partitions).
+    with ``robot_radius`` and ``max_speed``). Partitions that are those of a named design
+    (:data:`~fuzzy_q_ros.navigation.designs.DESIGNS`, the episode-memory modes of ``memory`` included) are that
+    design's. Otherwise the last partition is the memory dimension when its centres span [-π, π]; the one before it
+    (or the last) is the goal distance; the others are the sectors (identical partitions).
     """
     partitions = list(getattr(value_function, "partitions", ()))
     action = getattr(value_function, "action_partition", None)
     if len(partitions) < 2 or action is None:
         raise FuzzyQError("the value function has no state/action partitions to infer the state design from")
+    named = next((design for design in DESIGNS.values() if design.matches(value_function)), None)
+    if named is not None:
+        values = {name: getattr(named, name) for name in PARTITION_FIELDS}
+        if world is None:
+            return StateDesign(**values, robot_radius=robot_radius, max_speed=max_speed)
+        return robot_design(world, **values)
     memory = bool(np.isclose(partitions[-1].centres[0], -math.pi) and np.isclose(partitions[-1].centres[-1], math.pi))
     sectors = len(partitions) - 1 - int(memory)
     values = {"sectors": sectors, "clearance_centres": tuple(partitions[0].centres),

@@ -103,8 +103,9 @@ class PolicyNode(Node):
                                f"({settings.state_design if self.policy.learner is not None else 'parameters'}): "
                                f"{d.sectors} sectors, clearance {list(d.clearance_centres)} m, distance "
                                f"{list(d.distance_centres)} m, memory "
-                               f"{[round(c, 4) for c in d.memory_centres] if d.memory else 'none'}, "
-                               f"{d.actions} actions")
+                               f"{[round(c, 4) for c in d.memory_centres] if d.memory else 'none'}, progress "
+                               f"deficit {list(d.progress_centres) if d.progress else 'none'} m, follow side "
+                               f"{list(d.side_centres) if d.side else 'none'}, {d.actions} actions")
 
     def now(self) -> float:
         """The node clock in seconds (sim time under ``use_sim_time``)."""

@@ -30,8 +30,13 @@ def test_a_named_design_sets_the_learner_nodes_design_parameters() -> None:
     assert {name: dense[name] for name in DESIGN_PARAMETERS} == {
         "sectors": 8, "clearance_centres": list(expected.clearance_centres),
         "distance_centres": list(expected.distance_centres), "memory": True,
-        "memory_centres": list(expected.memory_centres), "actions": 32}
+        "memory_centres": list(expected.memory_centres), "progress": False,
+        "progress_centres": list(expected.progress_centres), "side": False,
+        "side_centres": list(expected.side_centres), "actions": 32}
     assert set(dense) <= set(learner_node_parameters()), "only declared parameters"
+    memory = learner("--design", "memory", "--rule-base", "reduced_adaptive")
+    assert (memory["progress"], memory["side"], memory["actions"]) == (True, True, 16)
+    assert learner_options(memory).settings.reduction_ranks == RECIPES["memory"].ranks
     assert dense["rule_base"] == "reduced_adaptive" and "reduce_after_steps" not in dense, "from scratch (0)"
     assert not set(RECIPE_PARAMETERS) - {"growth_threshold"} & set(dense), \
         "the recipe is the learner's own (its lifecycle), not the CLI's"

@@ -3,6 +3,7 @@ names, and one real trial of each learner."""
 
 from __future__ import annotations
 
+import math
 import subprocess
 from collections.abc import Callable
 from pathlib import Path
@@ -68,8 +69,15 @@ def test_identifiers_are_stable_and_name_every_parameter() -> None:
     ({"base": {"learner": "dqn", "hyper.buffer_size": 10**8}}, "hyper.buffer_size of dqn must be an integer"),
     ({"base": {"learner": "ppo", "hyper.batch_size": 1}}, "ppo needs batch_size >= 2"),
     ({"base": {"learner": "ppo", "hyper.n_steps": 1, "hyper.n_envs": 1}}, "n_steps \\* n_envs >= 2"),
-    ({"base": {"learner": "td3", "design.sectors": 6}}, "td3 is a peer .* takes no design.<field> and no ranks"),
-    ({"base": {"learner": "ppo", "ranks": [2] * 11}}, "ppo is a peer .* takes no design.<field> and no ranks"),
+    ({"base": {"learner": "td3", "design.sectors": 6}}, "td3 is a peer .* takes no design_name, design.<field>"),
+    ({"base": {"learner": "ppo", "ranks": [2] * 11}}, "ppo is a peer .* takes no design_name, design.<field>, ranks"),
+    ({"base": {"learner": "dqn", "design_name": "memory"}}, "dqn is a peer .* takes no design_name"),
+    ({"base": {"learner": "dqn", "eval_worlds": ["corridor"]}}, "dqn is a peer .* or eval_worlds"),
+    ({"base": {"design_name": "sparse"}}, "design must be one of"),
+    ({"base": {"eval_worlds": ["maze"]}}, r"eval_worlds must be a list of distinct names among \['random6'"),
+    ({"base": {"eval_worlds": ["corridor", "corridor"]}}, "eval_worlds must be a list of distinct names"),
+    ({"base": {"eval_worlds": "corridor"}}, "eval_worlds must be a list of distinct names"),
+    ({"base": {"learner": "scratch", "design_name": "memory", "design.side": False}}, "13 ranks for the 12 modes"),
     ({"base": {"learner": "full", "observation": "raw"}}, "full sees its own state .* are a peer's"),
     ({"base": {"learner": "scratch", "wall_seconds": 600}}, "scratch sees its own state .* are a peer's"),
     ({"base": {"steps": 0}}, "steps must be an integer >= 1"),
@@ -139,9 +147,28 @@ def test_a_held_out_curve_is_measured_when_asked_and_changes_no_other_trial() ->
         Trial(learner="td3", held_out_every=100)
 
 
-def test_the_scratch_learner_takes_no_design() -> None:
-    with pytest.raises(FuzzyQError, match="takes no design"):
-        Trial(learner="scratch", design={"sectors": 6})
+def test_a_named_design_learns_at_its_recipes_ranks_and_is_evaluated_on_the_named_worlds() -> None:
+    """``design_name`` and ``eval_worlds`` stay out of a default trial's parameters (its id is kept); a scratch
+    trial of the memory design learns at that design's recipe ranks; a named world is evaluated as the trial's own
+    layout is, on the same worlds (the trial's layout is that world: the same rates)."""
+    from fuzzy_q_ros.navigation.defaults import DEFAULT_RANKS
+    from fuzzy_q_ros.navigation.designs import DESIGNS, RECIPES
+
+    assert Trial().ranks == DEFAULT_RANKS
+    assert {"design_name", "eval_worlds"}.isdisjoint(Trial().parameters())
+    trial = Trial(steps=300, eval_episodes=8, eval_seed=9_000_000, seed=1, learner="scratch", design_name="memory",
+                  obstacles=10, eval_worlds=("obstacles10", "corridor"))
+    assert trial.ranks == RECIPES["memory"].ranks and trial.state_design() == DESIGNS["memory"]
+    assert trial.parameters()["eval_worlds"] == ["obstacles10", "corridor"]
+    result = run_trial(trial)
+    sizes = [partition.size for partition in DESIGNS["memory"].partitions()] + [16]
+    assert result.stored_parameters == math.prod(trial.ranks) + sum(
+        size * rank for size, rank in zip(sizes, trial.ranks, strict=True))
+    assert set(result.eval_worlds) == {"obstacles10", "corridor"}
+    assert result.eval_worlds["obstacles10"] == {"success_rate": result.success_rate,
+                                                 "collision_rate": result.collision_rate,
+                                                 "timeout_rate": result.timeout_rate}
+    assert sum(result.eval_worlds["corridor"].values()) == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize("results", ["peers", "dqn_tuning"])
