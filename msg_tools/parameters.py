@@ -155,6 +155,8 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "replay_ratio": ("transitions replayed from the buffer after each learning step (eq. 7, current step sizes, no "
                          "visit counted; 0: no replay)"),
         "replay_capacity": "transitions the replay buffer holds (the newest)",
+        "n_step": ("n of the multi-step target: the update of a step bootstraps from max Q̃ n steps later with the n "
+                   "rewards between, truncated at the episode's end (1: eq. 7's one-step target)"),
     },
     "episode_runner": {
         "first_seed": "seed of the first episode; episode i runs on seed first_seed + i (the seeds of fuzzy_q eval)",
@@ -210,7 +212,7 @@ RANGES: dict[str, dict[str, Range]] = {
         "step_size_horizon": Range(1, COUNT_MAX), "epsilon_start": _RATIO, "epsilon_end": _RATIO,
         "epsilon_decay_steps": Range(0, COUNT_MAX), "temperature": Range(0.0, 1e12), "trace_decay": _RATIO,
         "trace_cutoff": _RATIO, "seed": Range(0, INT64_MAX), "replay_ratio": Range(0, 1024),
-        "replay_capacity": Range(1, 10**7),
+        "replay_capacity": Range(1, 10**7), "n_step": Range(1, 1000),
     },
     "episode_runner": {
         "first_seed": Range(0, INT64_MAX), "episodes": Range(1, COUNT_MAX), "goal_subscribers": Range(0, 1024),

@@ -22,6 +22,16 @@ Update (eq. 7) for a transition (s, u, g, s'):
 (``δ = g − Q̃(s, u)``) while a *truncated* one (time limit) is, since the state itself is not terminal.
 Greedy ties (eq. 4) are broken deterministically towards the lowest action index.
 
+Multi-step returns (``n_step`` n > 1, off by default): the update of (s_t, u_t) waits until s_{t+n} is known and
+takes the n-step target ``G = Σ_{i<n} γ^i g_{t+i} + γ^n · max_v Q̃(s_{t+n}, v)`` in place of eq. 7's one-step one,
+through the same update (``δ = G − Q̃(s_t, u_t)``, Q̃ as it is at the update, one visit counted per update). At the end
+of an episode the window is emptied oldest first, each return truncated at the end: after a *terminated* step with
+no bootstrap, after a *truncated* one bootstrapped from the last state with γ^k (k the steps left in the window).
+The updates still waiting are dropped by :meth:`FuzzyQLearner.start_episode` when an episode starts without the
+previous one having ended (an interrupted episode). n = 1 is eq. 7 bit for bit. Like the traces, the window is not
+part of a checkpoint (it is empty at every episode end, where checkpoints are saved). Uncorrected n-step Q-learning:
+the exploratory actions inside the window are not cut (Watkins) nor reweighted.
+
 A training loop fires each state once: :meth:`FuzzyQLearner.evaluate` turns the new state s' into an
 :class:`Evaluation` (its firing, and its Q̃ values until the next update), which ``learn`` bootstraps from, ``act``
 chooses at, and the next step's ``learn`` updates from, so a step costs one firing, Q̃ at s' before and after the
@@ -38,8 +48,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import deque
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -54,6 +65,8 @@ MAX_REPLAY_CAPACITY = 10**7
 REPLAY_STREAM = 1
 """The replay sampler's generator is seeded ``[seed, REPLAY_STREAM]``: its own stream, so that replay leaves the
 exploration draws of a run unchanged."""
+MAX_N_STEP = 1000
+"""The longest multi-step return a configuration may ask for (steps of lookahead)."""
 EXPLORATIONS = ("epsilon", "boltzmann")
 
 
@@ -90,6 +103,15 @@ class Evaluation:
         self.state, self.firing, self.value_function = state, firing, value_function
         self.q: np.ndarray | None = None
         self.version: object = None
+
+
+class PendingUpdate(NamedTuple):
+    """A step of the multi-step window whose update waits for its return: the state's :class:`Evaluation`, the
+    action taken and the reward received."""
+
+    current: Evaluation
+    action: int
+    reward: float
 
 
 @runtime_checkable
@@ -161,6 +183,9 @@ class FQLConfig:
     no replay), >= 0. They apply eq. 7 with the current step sizes and count no visits."""
     replay_capacity: int = 100_000
     """Transitions the replay buffer holds (the newest), >= 1."""
+    n_step: int = 1
+    """n of the multi-step target (module docstring): the update of (s_t, u_t) bootstraps from max_v Q̃(s_{t+n}, v)
+    with the n rewards between, truncated at the episode's end; 1 (the default) is eq. 7's one-step target, >= 1."""
 
     def __post_init__(self) -> None:
         field = "FQLConfig.{}".format
@@ -179,9 +204,14 @@ class FQLConfig:
         check_number(field("trace_cutoff"), self.trace_cutoff, 0.0, 1.0, high_open=True)
         check_number(field("replay_ratio"), self.replay_ratio, 0, MAX_REPLAY_RATIO, integer=True)
         check_number(field("replay_capacity"), self.replay_capacity, 1, MAX_REPLAY_CAPACITY, integer=True)
+        check_number(field("n_step"), self.n_step, 1, MAX_N_STEP, integer=True)
         if self.replay_ratio and self.trace_decay:
             raise FuzzyQError("FQLConfig.replay_ratio and trace_decay: replay applies one-step targets; use one or "
                               "the other")
+        if self.n_step > 1 and (self.replay_ratio or self.trace_decay):
+            other = "replay_ratio" if self.replay_ratio else "trace_decay"
+            raise FuzzyQError(f"FQLConfig.n_step and {other}: multi-step targets are online only and replace the "
+                              "traces; use one or the other")
 
     @property
     def step(self) -> StepSize:
@@ -234,6 +264,8 @@ class FuzzyQLearner:
         self._decaying = self.config.step_size_schedule == "steps"
         self._trace_factor = self.config.discount * self.config.trace_decay
         self._traces: list[list[Any]] = []
+        self.pending: deque[PendingUpdate] = deque()
+        """The steps whose multi-step update waits for its return (at most ``n_step`` − 1 between learning steps)."""
         self._version = object()
         self.replay_buffer: ReplayBuffer | None = None
         """The transitions replayed (``replay_ratio`` > 0), created at the first learning step."""
@@ -315,28 +347,54 @@ class FuzzyQLearner:
 
     def learn(self, state: np.ndarray | Evaluation, action: int, reward: float, next_state: np.ndarray | Evaluation,
               *, terminated: bool, truncated: bool = False) -> float:
-        """Apply eq. 7 for the transition (s, u, g, s') and return the TD error δ.
+        """Learn from the transition (s, u, g, s'): eq. 7, or with ``n_step`` n > 1 the update of the step n − 1
+        back with its n-step target (module docstring); returns the TD error δ of the last update applied (0.0
+        while the window of the first n-step return fills).
 
         s and s' are states (N,) or their :class:`Evaluation` (then neither is fired again, and Q̃(s, ·) is reused
         when no update came since it was computed). ``terminated``: s' is terminal, no bootstrap. ``truncated``: the
-        episode stops at s' for a time limit, bootstrapped. Either ends the episode (counter, traces). Cost: at most
-        two firings, two Q̃ evaluations and one update of the (at most 2^N) firing rules (times the number of live trace
-        entries when λ > 0).
+        episode stops at s' for a time limit, bootstrapped. Either ends the episode (counter, traces, the window's
+        remaining updates). Cost: at most two firings, two Q̃ evaluations and one update of the (at most 2^N) firing
+        rules (times the number of live trace entries when λ > 0, times the window's length at an episode end).
         """
         if not 0 <= action < self.value_function.n_actions:
             raise FuzzyQError(f"action {action!r} is not in 0..{self.value_function.n_actions - 1}")
         if not math.isfinite(reward):
             raise FuzzyQError(f"reward must be finite, got {reward!r}")
-        vf = self.value_function
         current = self._evaluation(state)
-        firing = current.firing
-        target = reward
-        if not terminated:
-            target += self.config.discount * float(self._values(self._evaluation(next_state)).max())
+        self.pending.append(PendingUpdate(current, action, reward))
+        ended = terminated or truncated
+        td_error = 0.0
+        if ended or len(self.pending) == self.config.n_step:
+            following = None if terminated else self._evaluation(next_state)
+            if self._decaying:
+                self._step = self.config.step_at(self.global_step)
+            td_error = self._update_oldest(following)
+            while ended and self.pending:
+                td_error = self._update_oldest(following)
+        self.global_step += 1
+        if self.config.replay_ratio:
+            self._replay_after(current.state, action, reward, self._evaluation(next_state).state, terminated)
+        if ended:
+            self.end_episode()
+        return td_error
+
+    def _update_oldest(self, following: Evaluation | None) -> float:
+        """Update the oldest pending step with the return of the rewards in the window, bootstrapped from
+        ``following`` (the newest s'; None: terminal) with γ^k, k the window's length; one visit counted."""
+        oldest = self.pending.popleft()
+        discount = self.config.discount
+        rewards = [oldest.reward, *(step.reward for step in self.pending)]
+        target = rewards[-1]
+        for earlier in reversed(rewards[:-1]):
+            target = earlier + discount * target
+        if following is not None:
+            target += discount ** (len(self.pending) + 1) * float(self._values(following).max())
+        current = self._evaluation(oldest.current)
+        action, firing = oldest.action, current.firing
         td_error = target - float(self._values(current)[action])
         self._version = object()
-        if self._decaying:
-            self._step = self.config.step_at(self.global_step)
+        vf = self.value_function
         update_and_visit = getattr(vf, "td_update_and_visit", None)
         if self._trace_factor:
             self._traces.append([firing, action, 1.0])
@@ -350,11 +408,6 @@ class FuzzyQLearner:
         else:
             vf.td_update(firing, action, td_error, self._step)
             vf.visit(firing, action)
-        self.global_step += 1
-        if self.config.replay_ratio:
-            self._replay_after(current.state, action, reward, self._evaluation(next_state).state, terminated)
-        if terminated or truncated:
-            self.end_episode()
         return td_error
 
     def _replay_after(self, state: np.ndarray, action: int, reward: float, next_state: np.ndarray,
@@ -386,3 +439,8 @@ class FuzzyQLearner:
         """Count a finished episode and clear the eligibility traces (called by :meth:`learn` at terminal steps)."""
         self.episode += 1
         self._traces.clear()
+
+    def start_episode(self) -> None:
+        """An episode starts: drop the multi-step updates still waiting from one that was interrupted before its end
+        (:meth:`learn` empties the window at every end)."""
+        self.pending.clear()

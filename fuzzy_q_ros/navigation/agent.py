@@ -65,8 +65,11 @@ class NavigationAgent:
 
     def start(self, ranges: np.ndarray, angles: np.ndarray, goal_bearing: float,
               goal_distance: float) -> tuple[float, float, float]:
-        """The reset observation of an episode: returns the first command."""
+        """The reset observation of an episode: returns the first command (a learner drops the multi-step updates of
+        an episode interrupted before its end)."""
         self.builder.reset()
+        if self.learning:
+            self.learner.start_episode()
         self.episode_return, self.episode_length = 0.0, 0
         self.state = self.builder.state(ranges, angles, goal_bearing, goal_distance)
         self._evaluation = self.learner.evaluate(self.state) if self.policy == "learned" else None

@@ -49,7 +49,7 @@ from fuzzy_q_ros.navigation.defaults import (
 )
 from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, design_named, full_consequents
 from fuzzy_q_ros.navigation.evaluation import robot_settings
-from fuzzy_q_ros.navigation.state import StateDesign
+from fuzzy_q_ros.navigation.state import PARTITION_FIELDS, StateDesign
 from fuzzy_q_ros.orchestration.ros_domain import LAST_DOMAIN
 from fuzzy_q_ros.task import LAYOUTS, OBSTACLE_COUNT, ROBOTS
 from sim_node.world_config import ROBOT_PRESETS
@@ -91,7 +91,7 @@ def _number(kind: type, low: float) -> Callable[[str], float]:
 _positive = _number(int, 1)
 _non_negative = _number(int, 0)
 _minutes = _number(float, 0.0)
-DESIGN_PARAMETERS = ("sectors", "clearance_centres", "distance_centres", "memory", "memory_centres", "actions")
+DESIGN_PARAMETERS = PARTITION_FIELDS
 """The learner node's parameters that ``--design`` sets."""
 
 
@@ -142,6 +142,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"step sizes, no visit counted; default {FQLConfig.replay_ratio}: no replay)")
     parser.add_argument("--replay-capacity", type=_positive, metavar="N",
                         help=f"transitions the replay buffer holds (default {FQLConfig.replay_capacity:,})")
+    parser.add_argument("--n-step", type=_positive, metavar="N",
+                        help="learn from N-step returns: each update bootstraps from max Q̃ N steps later with the N "
+                             f"rewards between, truncated at the episode's end (default {FQLConfig.n_step}: eq. 7's "
+                             "one-step target)")
     parser.add_argument("--live-viewer", action="store_true",
                         help="also serve a rerun web viewer on http://127.0.0.1:9090 during training")
     parser.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS",
@@ -184,7 +188,7 @@ def check_form(args: argparse.Namespace) -> None:
         raise FuzzyQError("--growth-threshold: ranks grow only with --rule-base reduced_adaptive")
     if args.growth_threshold is not None and not args.growth_threshold > 0:
         raise FuzzyQError(f"--growth-threshold must be > 0, got {args.growth_threshold:g}")
-    replay = [f"--{name.replace('_', '-')}" for name in ("replay_ratio", "replay_capacity")
+    replay = [f"--{name.replace('_', '-')}" for name in ("replay_ratio", "replay_capacity", "n_step")
               if getattr(args, name) is not None]
     if replay and args.resume is not None:
         raise FuzzyQError(f"{' and '.join(replay)}: a resumed run keeps its checkpoint's hyper-parameters; train anew "
@@ -254,7 +258,7 @@ def node_parameters(args: argparse.Namespace, out: Path, steps: int | None) -> d
         learner["growth_threshold"] = float(args.growth_threshold)
     if args.max_parameters is not None:
         learner["max_parameters"] = args.max_parameters
-    for name in ("replay_ratio", "replay_capacity"):
+    for name in ("replay_ratio", "replay_capacity", "n_step"):
         if getattr(args, name) is not None:
             learner[name] = getattr(args, name)
     return {
