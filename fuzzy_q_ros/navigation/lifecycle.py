@@ -17,9 +17,14 @@ publishes what it reports. The forms (:data:`~fuzzy_q_ros.navigation.defaults.RU
   grows a mode's rank when its accumulated
   unrepresented update exceeds ``growth_threshold``, up to ``max_ranks`` ((0,): the mode sizes) and within
   ``max_parameters`` stored parameters (0: no budget). Every ``refine_every_episodes`` episodes (0: never) the
-  refine step inserts a new antecedent set into the state dimension with the largest residual ‖R_n‖_F
-  (:func:`~fuzzy_q_ros.reduced_learning.refinement.choose_refinement`, Method 2): the represented Q̃ is unchanged, the
-  rule density rises. A refined rule base no longer matches the state design, so it cannot be resumed.
+  refine step inserts a new antecedent set (Method 2, no SVD; the represented Q̃ is unchanged, the rule density
+  rises): with growing ranks into the state dimension with the largest residual ‖R_n‖_F
+  (:func:`~fuzzy_q_ros.reduced_learning.refinement.choose_refinement`), whose rank the residuals then grow; at fixed
+  ranks where the greedy action changes between neighbouring centres of the visited states, with a basis direction
+  of its own, while it fits ``max_parameters``
+  (:func:`~fuzzy_q_ros.reduced_learning.insertion.choose_insertion`,
+  :meth:`~fuzzy_q_ros.reduced_learning.learning.ReducedValueFunction.insert_set`). A refined rule base no longer
+  matches the state design, so it cannot be resumed.
 
 A design whose full rule base would hold more than :data:`MAX_FULL_CONSEQUENTS` consequents (the ``dense`` design of
 :mod:`~fuzzy_q_ros.navigation.designs`: 1.16·10^10) is refused at start-up for every form that would build it
@@ -68,6 +73,7 @@ from fuzzy_q_ros.navigation.designs import DESIGN_NAMES, DESIGNS, RECIPES, coars
 from fuzzy_q_ros.navigation.metrics import EpisodeStats
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.navigation.trained_task import require_robot
+from fuzzy_q_ros.reduced_learning.insertion import choose_insertion
 from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 from fuzzy_q_ros.reduced_learning.refinement import choose_refinement
 from fuzzy_q_ros.reduced_learning.visits import MarginalVisits
@@ -511,13 +517,22 @@ class RuleBaseLifecycle:
             raise FuzzyQError(f"reduction_ranks: {error}") from None
 
     def _refine(self, vf: ReducedValueFunction) -> Refined:
-        """The refine step: a new antecedent set where the measured residual is largest (module docstring)."""
+        """The refine step (module docstring): with tracked residuals a new set where the residual is largest
+        (its rank grows later from the residuals); with fixed ranks a new set with a direction of its own where the
+        greedy action changes between neighbouring centres, within ``max_parameters``."""
         try:
-            mode, centre = choose_refinement(vf)
+            if vf.track_residuals:
+                mode, centre = choose_refinement(vf)
+            else:
+                site = choose_insertion(vf, self.settings.max_parameters or None)
+                mode, centre = site.mode, site.centre
         except FuzzyQError as error:
-            self.counters["refinements skipped (no residual)"] += 1
+            self.counters["refinements skipped (no evidence or no room)"] += 1
             return Refined(-1, math.nan, 0, vf.stored_parameters, skipped=str(error))
-        vf.refine(mode, [centre])
+        if vf.track_residuals:
+            vf.refine(mode, [centre])
+        else:
+            vf.insert_set(mode, centre)
         self.counters["refinements"] += 1
         return Refined(mode, centre, vf.partitions[mode].size, vf.stored_parameters)
 

@@ -44,7 +44,7 @@ from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.reduced_learning import checkpoint
 from fuzzy_q_ros.reduced_learning.firing import ReducedFiring, StackedBases, balanced_split, fire_reduced, stack_bases
 from fuzzy_q_ros.reduced_learning.refinement import plan_mode_refinement, refined_form, refined_residual
-from fuzzy_q_ros.reduced_learning.residuals import RankGrowth, ResidualTracking
+from fuzzy_q_ros.reduced_learning.residuals import RankGrowth, ResidualTracking, unit_outside
 from fuzzy_q_ros.reduced_learning.scratch import scratch_start
 from fuzzy_q_ros.reduced_learning.sketch import ResidualSketch, SketchedGrowth
 from fuzzy_q_ros.reduced_learning.visits import MarginalVisits
@@ -344,6 +344,50 @@ class ReducedValueFunction(RuleGrid, ResidualTracking, SketchedGrowth):
         self.max_ranks = tuple(size if k == mode else rank for k, (rank, size) in
                                enumerate(zip(self.max_ranks, self.shape, strict=True)))
         self.version += 1
+        self._reset_buffer()
+
+    def insertion_cost(self, mode: int) -> int:
+        """Stored parameters :meth:`insert_set` adds to state dimension ``mode``: the interpolated row of U_mode
+        (r_mode), then the new set's own column (I_mode + 1) and its core slice (∏_{k≠mode} r_k)."""
+        rank = self.ranks[mode]
+        return rank + self.shape[mode] + 1 + self.core.size // rank
+
+    def insert_set(self, mode: int, centre: float) -> None:
+        """Insert one antecedent set at ``centre`` into state dimension ``mode``, with a degree of freedom of its own
+        (paper §3.2, rule density by Method 2; no SVD, no eigendecomposition).
+
+        First :meth:`refine`: the new row of U_mode interpolates its neighbours' rows, so Q̃ and the visit-count
+        estimate of the step size are unchanged at every state and the partition stays Ruspini. Those rows alone
+        keep the old function class (every column is still piecewise linear on the old centres), so the new set's
+        own direction e_j (j its index), made orthogonal to span(U_mode) (:func:`~.residuals.unit_outside`; never
+        inside it, since e_j breaks the interpolation), becomes a new column of U_mode with a zero core slice: Q̃
+        is still unchanged, and the updates near ``centre`` now reach a function the coarser partition could not
+        hold. R_mode (or its sketch) loses its component along the new column, the other modes' accumulators get
+        a zero block for it; the growth is recorded with residual norm 0. FuzzyQError when ``mode`` is not a
+        state dimension, ``centre`` is an existing centre or not finite, or :meth:`insertion_cost` would take the
+        stored parameters above ``max_parameters``.
+        """
+        if not (isinstance(mode, int | np.integer) and 0 <= mode < len(self.partitions)):
+            raise FuzzyQError(f"mode {mode!r} is not a state dimension (0..{len(self.partitions) - 1})")
+        if self.max_parameters is not None and self.stored_parameters + self.insertion_cost(mode) > \
+                self.max_parameters:
+            raise FuzzyQError(f"a set in mode {mode} needs {self.insertion_cost(mode)} more stored parameters: "
+                              f"{self.stored_parameters} of max_parameters {self.max_parameters} are used")
+        self.refine(mode, [centre])
+        own = np.zeros(self.shape[mode])
+        own[int(np.searchsorted(self.partitions[mode].centres, centre))] = 1.0
+        direction = unit_outside(own, self.bases[mode])
+        slice_shape = [1 if k == mode else rank for k, rank in enumerate(self.ranks)]
+        self._append_direction(mode, direction, np.zeros(slice_shape), 0.0)
+        if self.sketch is not None:
+            self.sketch.grow(mode, direction)
+        elif self.track_residuals:
+            residual = self._residuals[mode]
+            self._residuals[mode] = residual - np.outer(direction, direction @ residual)
+            embed = np.eye(self.ranks[mode], self.ranks[mode] - 1)
+            for other in range(len(self.bases)):
+                if other != mode:
+                    self._residuals[other] = self._transform_residual(other, mode, embed)
         self._reset_buffer()
 
     def checkpoint_arrays(self) -> dict[str, np.ndarray]:

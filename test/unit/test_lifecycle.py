@@ -146,6 +146,36 @@ def test_refine_step_adds_a_set_where_the_residual_is_largest_and_keeps_q(traine
     assert lifecycle.counters["refinements"] == 1
 
 
+def test_at_fixed_ranks_the_refine_step_inserts_a_set_where_the_greedy_action_changes_within_the_budget(
+        trained: Path) -> None:
+    """Episodes among obstacles, so that the visits reach the sets near them, where the greedy action changes."""
+    lifecycle = RuleBaseLifecycle(settings(rule_base="reduced_adaptive", refine_every_episodes=3,
+                                           checkpoint_in=str(trained)), DESIGN, CONSTANT)
+    vf = lifecycle.learner.value_function
+    assert isinstance(vf, ReducedValueFunction) and not vf.track_residuals, "fixed ranks: no residuals"
+    sets, ranks = [partition.size for partition in vf.partitions], vf.ranks
+    states = np.random.default_rng(2).uniform([0, 0, 0], [1.5, 1.5, 3.0], (20, 3))
+    with World(WorldConfig(layout="cluttered", seed=2)) as world:
+        assert [lifecycle.end_episode(run_episode(world, lifecycle.agent).outcome).refined for _ in range(2)] == [
+            None, None]
+        outcome = run_episode(world, lifecycle.agent).outcome
+        q_before = np.array([vf.q_values(vf.firing(state)) for state in states])
+        stored = vf.stored_parameters
+        refined = lifecycle.end_episode(outcome).refined
+    if refined.skipped:
+        pytest.fail(f"the trained rule base's greedy actions should disagree somewhere: {refined.skipped}")
+    assert refined.sets == sets[refined.mode] + 1 == vf.partitions[refined.mode].size
+    assert vf.ranks[refined.mode] == ranks[refined.mode] + 1, "the new set has a direction of its own"
+    q_after = np.array([vf.q_values(vf.firing(state)) for state in states])
+    np.testing.assert_allclose(q_after, q_before, atol=1e-9, err_msg="the insertion changes Q nowhere")
+    full = RuleBaseLifecycle(settings(rule_base="reduced_adaptive", refine_every_episodes=1,
+                                      checkpoint_in=str(trained), max_parameters=stored + 1), DESIGN, CONSTANT)
+    with World(WorldConfig(layout="cluttered", seed=2)) as world:
+        skipped = full.end_episode(run_episode(world, full.agent).outcome).refined.skipped
+    assert "fits the budget" in skipped and not full.counters["refinements"]
+    assert full.counters["refinements skipped (no evidence or no room)"] == 1
+
+
 def test_budget_counts_episodes_transitions_and_wall_time(monkeypatch: pytest.MonkeyPatch) -> None:
     lifecycle = RuleBaseLifecycle(settings(max_episodes=2), DESIGN, CONSTANT)
     episodes(lifecycle, 1)
