@@ -11,7 +11,7 @@ RSS is the whole training process's):
 * ``dense``: the dense design (1.16·10^10 full-equivalent consequents), learned the same way by its recipe.
 
 Every trained learner is evaluated greedily on :data:`EPISODES` worlds of each evaluation layout (``random6``: the
-default random layout; ``cluttered``; ``obstacles10``: the random layout with 10 obstacles), seeds
+default random layout; ``obstacles10``: the random layout with 10 obstacles; ``cluttered``; ``corridor``), seeds
 :data:`EVAL_FIRST` + i, disjoint from the training episodes (63-bit draws of the run seed) and from the seeds the
 recipes were tuned on (10^6 + i). Checkpoints go to ``OUT/checkpoints/<learner>-<design>-seed<s>.npz``.
 
@@ -30,9 +30,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, NamedTuple
 
-LAYOUTS = {"random6": {"layout": "random", "obstacles": 6}, "cluttered": {"layout": "cluttered", "obstacles": 6},
-           "obstacles10": {"layout": "random", "obstacles": 10}}
-"""The evaluation layouts, by metric suffix."""
+from fuzzy_q_ros.navigation.defaults import EVAL_WORLDS
+
+LAYOUTS = {name: world._asdict() for name, world in EVAL_WORLDS.items()}
+"""The evaluation layouts, by metric suffix (:data:`~fuzzy_q_ros.navigation.defaults.EVAL_WORLDS`)."""
 EVAL_FIRST = 7 * 10**6
 """First evaluation seed of this protocol."""
 SEEDS = (0, 1, 2)
