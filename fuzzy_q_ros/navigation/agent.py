@@ -37,7 +37,7 @@ class NavigationAgent:
     learner : FuzzyQLearner or None
         The learner (full or reduced value function). ``None`` only with ``policy="straight"``.
     design : StateDesign
-        Must match the learner's partitions.
+        Must match the learner's partitions, or be refined by them (:meth:`StateDesign.refined_by`).
     learn : bool
         Apply eq. 7 and explore (train mode); otherwise act greedily without learning (eval mode).
     policy : ``learned`` or ``straight`` (always head straight for the goal, the baseline).
@@ -50,7 +50,7 @@ class NavigationAgent:
         if policy == "learned":
             if learner is None:
                 raise FuzzyQError("the learned policy needs a learner")
-            if not design.matches(learner.value_function):
+            if not design.refined_by(learner.value_function):
                 raise FuzzyQError("the rule base's partitions do not match the state design")
         elif learn:
             raise FuzzyQError("the straight policy cannot learn")

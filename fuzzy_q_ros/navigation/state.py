@@ -159,6 +159,18 @@ class StateDesign:
         return (partitions is not None and tuple(partitions) == tuple(self.partitions())
                 and action == RuspiniPartition(self.action_angles))
 
+    def refined_by(self, value_function: object) -> bool:
+        """True when a value function reads this design's states: its actions are the design's and each state
+        mode's partition holds the design's centres, and maybe more (a rule base refined by set insertion,
+        :meth:`~fuzzy_q_ros.reduced_learning.learning.ReducedValueFunction.insert_set`, acts on the same states)."""
+        partitions = getattr(value_function, "partitions", None)
+        action = getattr(value_function, "action_partition", None)
+        own = self.partitions()
+        return (partitions is not None and len(partitions) == len(own)
+                and action == RuspiniPartition(self.action_angles)
+                and all(np.isin(mine.centres, theirs.centres).all() and mine.centres[[0, -1]].tolist()
+                        == theirs.centres[[0, -1]].tolist() for mine, theirs in zip(own, partitions, strict=True)))
+
 
 PARTITION_FIELDS = ("sectors", "clearance_centres", "distance_centres", "memory", "memory_centres", "progress",
                     "progress_centres", "side", "side_centres", "actions")

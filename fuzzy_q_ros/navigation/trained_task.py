@@ -27,15 +27,17 @@ def design_of(value_function: object, robot_radius: float = ROBOT_RADIUS,
 
     ``world``, when given, supplies the robot, its radius, speed, yaw rate and control period (else the omni robot
     with ``robot_radius`` and ``max_speed``). Partitions that are those of a named design
-    (:data:`~fuzzy_q_ros.navigation.designs.DESIGNS`, the episode-memory modes of ``memory`` included) are that
-    design's. Otherwise the last partition is the memory dimension when its centres span [-π, π]; the one before it
-    (or the last) is the goal distance; the others are the sectors (identical partitions).
+    (:data:`~fuzzy_q_ros.navigation.designs.DESIGNS`, the episode-memory modes of ``memory`` included), or that
+    refine one by inserted sets (:meth:`StateDesign.refined_by`), are that design's. Otherwise the last partition
+    is the memory dimension when its centres span [-π, π]; the one before it (or the last) is the goal distance;
+    the others are the sectors (identical partitions).
     """
     partitions = list(getattr(value_function, "partitions", ()))
     action = getattr(value_function, "action_partition", None)
     if len(partitions) < 2 or action is None:
         raise FuzzyQError("the value function has no state/action partitions to infer the state design from")
-    named = next((design for design in DESIGNS.values() if design.matches(value_function)), None)
+    named = next((design for design in DESIGNS.values() if design.matches(value_function)), None) or next(
+        (design for design in DESIGNS.values() if design.refined_by(value_function)), None)
     if named is not None:
         values = {name: getattr(named, name) for name in PARTITION_FIELDS}
         if world is None:

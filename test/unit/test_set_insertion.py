@@ -4,6 +4,7 @@ site the greedy disagreement picks."""
 
 import contextlib
 import copy
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +12,16 @@ import scipy.linalg
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from fuzzy_q_ros.core.fuzzy_q_learning import StepSize
+from fuzzy_q_ros.core.checkpoint import save_learner
+from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner, StepSize
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
+from fuzzy_q_ros.navigation.agent import NavigationAgent
+from fuzzy_q_ros.navigation.checkpoints import load_learner
+from fuzzy_q_ros.navigation.defaults import DEFAULT_RANKS
+from fuzzy_q_ros.navigation.designs import DESIGNS
+from fuzzy_q_ros.navigation.evaluation import evaluate
+from fuzzy_q_ros.navigation.trained_task import design_of
 from fuzzy_q_ros.reduced_learning.insertion import choose_insertion
 from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 
@@ -188,3 +196,21 @@ def test_a_set_between_two_centres_inherits_their_interpolated_visits(t):
     counts = value_function.visit_counts.counts[0]
     assert counts[2] == pytest.approx((1 - t) * before[1] + t * before[2], rel=1e-12)
     assert value_function.visit_counts.total == 20
+
+
+def test_a_refined_rule_base_acts_on_its_design_states_and_is_evaluated_from_its_checkpoint(tmp_path: Path):
+    design = DESIGNS["default"]
+    value_function = ReducedValueFunction.from_scratch(design.partitions(), RuspiniPartition(design.action_angles),
+                                                       DEFAULT_RANKS, track_residuals=False)
+    value_function.insert_set(1, 0.95)
+    assert not design.matches(value_function) and design.refined_by(value_function)
+    learner = load_learner(save_learner(tmp_path / "refined.npz", FuzzyQLearner(value_function, FQLConfig(seed=0))))
+    assert learner.value_function.partitions[1].centres.tolist() == [0.0, 0.4, 0.95, 1.5]
+    assert design_of(learner.value_function) == design
+    assert evaluate(learner, 2, 9_000_000).episodes == 2
+    coarser = ReducedValueFunction.from_scratch(
+        [RuspiniPartition([0.0, 1.5]), *design.partitions()[1:]], RuspiniPartition(design.action_angles),
+        (1, *DEFAULT_RANKS[1:]), track_residuals=False)
+    assert not design.refined_by(coarser), "a set of the design missing"
+    with pytest.raises(FuzzyQError, match="do not match the state design"):
+        NavigationAgent(FuzzyQLearner(coarser, FQLConfig(seed=0)), design, learn=False)
