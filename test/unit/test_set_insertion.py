@@ -33,13 +33,17 @@ coordinate = st.floats(-5, 5, allow_nan=False).map(lambda x: round(x, 2))
 
 @st.composite
 def learned_value_function(draw):
-    """A reduced value function of 2-3 state modes at random ranks and residual kinds, after 40 random updates."""
+    """A reduced value function of 2-3 state modes at random ranks and residual kinds, on polynomial bases or on a
+    coarser partition's embedded ones (with its update metrics), after 40 random updates."""
     modes = draw(st.integers(2, 3))
     centres = [sorted(draw(st.sets(coordinate, min_size=2, max_size=4))) for _ in range(modes)]
     partitions = [RuspiniPartition(c) for c in centres]
-    ranks = [draw(st.integers(1, len(c))) for c in centres] + [draw(st.integers(1, ACTIONS.size))]
+    embedded = draw(st.booleans())
+    ranks = [draw(st.integers(1, 2 if embedded else len(c))) for c in centres] + [draw(st.integers(1, ACTIONS.size))]
     residuals = draw(st.sampled_from(["exact", "sketch", "none"]))
     options = {"exact": {}, "sketch": {"residual_sketch": 4}, "none": {"track_residuals": False}}[residuals]
+    if embedded:
+        options["coarse"] = [*(RuspiniPartition([c[0], c[-1]]) for c in centres), ACTIONS]
     value_function = ReducedValueFunction.from_scratch(partitions, ACTIONS, ranks, **options)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     for _ in range(40):
