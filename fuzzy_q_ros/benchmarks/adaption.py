@@ -20,7 +20,7 @@ from fuzzy_q_ros.reduction.hosvd import hosvd
 from fuzzy_q_ros.reduction.tensor import mode_product, multi_mode_product
 
 NAME = "adaption"
-TARGETS = {"speedup_vs_hosvd": ">= 20"}
+TARGETS = {"speedup_vs_hosvd": ">= 100"}
 NOISE = 1e-3
 TOLERANCE = 1e-2
 

@@ -21,7 +21,7 @@ from fuzzy_q_ros.reduction.cost import reduction_cost
 from fuzzy_q_ros.reduction.hosvd import hosvd
 
 NAME = "hosvd"
-TARGETS = {"time_ratio_vs_tensorly": "<= 0.5", "max_error_diff_vs_tensorly": "<= 1e-8"}
+TARGETS = {"time_ratio_vs_tensorly": "<= 0.1", "max_error_diff_vs_tensorly": "<= 1e-8"}
 
 
 def synthetic_rule_base(rng: np.random.Generator, sizes: tuple[int, ...], actions: int) -> np.ndarray:

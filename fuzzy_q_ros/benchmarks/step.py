@@ -6,6 +6,10 @@ caches). Two sparse figures are reported: ``chain`` feeds each step's s' in as t
 does, so the firing of s is the one computed for the previous s'; ``independent`` draws a fresh s every step (two
 full firings per step). The dense step evaluates the tensor-product form at s and s' and adds the outer-product
 update to every consequent: O(∏ I_n · U), so it is measured at 3 sets only. Medians over repeated blocks.
+
+Beside them, in the same run, the world's step with 16 rays (:func:`fuzzy_q_ros.benchmarks.world.world_steps_per_s`,
+the sim's side of a training step): ``step_over_world_ratio`` is the sparse step at 3 sets over it, how much of a
+training step's compute the learning takes beside the simulation.
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 
 NAME = "step"
-TARGETS = {"sparse_step_us_n9_s3": "<= 50", "sparse_step_us_n9_s5": "<= 50"}
+TARGETS = {"sparse_step_us_n9_s3": "<= 50", "sparse_step_us_n9_s5": "<= 50", "step_over_world_ratio": "<= 0.5"}
+WORLD_RAYS = 16
 DIMENSIONS = 9
 ACTIONS = 8
 TIMED_CONFIG = FQLConfig(step_size=0.2, step_size_schedule="constant")
@@ -81,7 +86,10 @@ def dense_times(sets: int, n_steps: int, blocks: int) -> list[float]:
 
 
 def run(quick: bool) -> dict:
+    from fuzzy_q_ros.benchmarks.world import world_steps_per_s
+
     n_steps, blocks = (300, 5) if quick else (2000, 9)
+    world_step_us = 1e6 / world_steps_per_s(WORLD_RAYS, n_steps, blocks)["steps_per_s"]
     series = {
         "sparse_chain_s3": sparse_times(3, n_steps, blocks, chain=True),
         "sparse_chain_s5": sparse_times(5, n_steps, blocks, chain=True),
@@ -98,6 +106,8 @@ def run(quick: bool) -> dict:
         "sparse_independent_step_us_n9_s5": medians["sparse_independent_s5"],
         "dense_over_sparse_n9_s3": medians["dense_s3"] / medians["sparse_chain_s3"],
         "sparse_s5_over_s3": medians["sparse_chain_s5"] / medians["sparse_chain_s3"],
+        "world_step_us_k16": world_step_us,
+        "step_over_world_ratio": medians["sparse_chain_s3"] / world_step_us,
     }
     data = {"block_us": series, "dimensions": DIMENSIONS, "actions": ACTIONS, "steps_per_block": n_steps,
             "consequents": {"s3": 3**DIMENSIONS * ACTIONS, "s5": 5**DIMENSIONS * ACTIONS}}
