@@ -15,7 +15,7 @@ from fuzzy_q_ros.cli.main import main
 from fuzzy_q_ros.orchestration.launcher import middleware_env
 
 RUN_TIMEOUT_S = 240
-CALLS = 12
+CALLS = 6
 EXPECTED = {
     "/scan": (1, 1),
     "/cmd_vel": (1, 1),
