@@ -20,6 +20,8 @@ Parameters: ``learner`` (``full``, ``reduced``, ``scratch``, or a peer: ``dqn``,
 ``wall_seconds`` (peers), ``steps``, ``layout``, ``obstacles``, ``ranks``,
 ``eval_episodes``, ``eval_seed``, ``eval_worlds`` (named worlds the trained learner is also evaluated on,
 :data:`~fuzzy_q_ros.navigation.defaults.EVAL_WORLDS`), ``held_out_every`` (a fuzzy learner's held-out curve),
+``refine_every_episodes`` and ``max_parameters`` (``scratch``: the refine step of set insertion and its budget,
+docs/decisions/0027-set-insertion.md),
 ``design_name`` (a named design, :data:`~fuzzy_q_ros.navigation.designs.DESIGNS`), ``design.<field>`` (a
 :class:`~fuzzy_q_ros.navigation.state.StateDesign` field over it),
 ``hyper.<field>`` (an :class:`~fuzzy_q_ros.core.fuzzy_q_learning.FQLConfig` field, over
@@ -50,6 +52,7 @@ from fuzzy_q_ros.core.threads import one_blas_thread
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.experiments.peer_settings import checked_overrides
 from fuzzy_q_ros.navigation.defaults import (
+    ADAPTIVE_MAX_PARAMETERS,
     DEFAULT_RANKS,
     DEFAULT_STEPS,
     EVAL_SEED,
@@ -128,6 +131,12 @@ class Trial:
     eval_worlds: tuple[str, ...] = ()
     """Named worlds (:data:`~fuzzy_q_ros.navigation.defaults.EVAL_WORLDS`) a fuzzy learner is also evaluated on after
     training, each on ``eval_episodes`` worlds from ``eval_seed`` (left out of the parameters when empty)."""
+    refine_every_episodes: int = 0
+    """``scratch``: the learner's refine step every this many episodes (set insertion at fixed ranks,
+    :class:`~fuzzy_q_ros.navigation.lifecycle.LearnerSettings`; 0: never, and left out of the parameters)."""
+    max_parameters: int = ADAPTIVE_MAX_PARAMETERS
+    """``scratch``: the stored-parameter budget of the refine step and of rank growth (0: none; left out of the
+    parameters at its default)."""
 
     def __post_init__(self) -> None:
         if self.learner not in LEARNERS:
@@ -139,8 +148,11 @@ class Trial:
             raise FuzzyQError(f"wall_seconds must be a finite number >= 0, got {self.wall_seconds!r}")
         if self.layout not in LAYOUTS:
             raise FuzzyQError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
-        for name in ("seed", "obstacles", "eval_seed", "held_out_every"):
+        for name in ("seed", "obstacles", "eval_seed", "held_out_every", "refine_every_episodes", "max_parameters"):
             _integer(name, getattr(self, name), 0)
+        if self.learner != "scratch" and (self.refine_every_episodes or self.max_parameters != ADAPTIVE_MAX_PARAMETERS):
+            raise FuzzyQError(f"learner {self.learner}: refine_every_episodes and max_parameters are a scratch "
+                              "learner's")
         for name, most in (("steps", MAX_TRIAL_STEPS), ("eval_episodes", MAX_EVAL_EPISODES)):
             _integer(name, getattr(self, name), 1)
             if getattr(self, name) > most:
@@ -184,7 +196,8 @@ class Trial:
         values = dataclasses.asdict(self)
         values["ranks"] = list(self.ranks)
         values["eval_worlds"] = list(self.eval_worlds)
-        for name, absent in (("held_out_every", 0), ("design_name", DESIGN_NAMES[0]), ("eval_worlds", [])):
+        for name, absent in (("held_out_every", 0), ("design_name", DESIGN_NAMES[0]), ("eval_worlds", []),
+                             ("refine_every_episodes", 0), ("max_parameters", ADAPTIVE_MAX_PARAMETERS)):
             if values[name] == absent:
                 del values[name]
         return values
@@ -249,7 +262,9 @@ def run_trial(trial: Trial) -> TrialResult:
                                       hyper=trial.hyper)
         return TrialResult(trial.trial_id, trial.parameters(), **{**measured, "curve": _thinned(measured["curve"])})
     design = trial.state_design()
-    form = ({"rule_base": "reduced_adaptive", "parameters": {"reduction_ranks": trial.ranks, **trial.hyper}}
+    form = ({"rule_base": "reduced_adaptive",
+             "parameters": {"reduction_ranks": trial.ranks, "refine_every_episodes": trial.refine_every_episodes,
+                            "max_parameters": trial.max_parameters, **trial.hyper}}
             if trial.learner == "scratch" else {"fql": trial.fql()})
     held_out = _HeldOut(greedy_success(min(trial.eval_episodes, HELD_OUT_EPISODES), trial.eval_seed,
                                        layout=trial.layout, obstacles=trial.obstacles, world=world, design=design))

@@ -80,6 +80,8 @@ def test_identifiers_are_stable_and_name_every_parameter() -> None:
     ({"base": {"learner": "scratch", "design_name": "memory", "design.side": False}}, "13 ranks for the 12 modes"),
     ({"base": {"learner": "full", "observation": "raw"}}, "full sees its own state .* are a peer's"),
     ({"base": {"learner": "scratch", "wall_seconds": 600}}, "scratch sees its own state .* are a peer's"),
+    ({"base": {"learner": "full", "refine_every_episodes": 5}}, "refine_every_episodes and max_parameters are a"),
+    ({"base": {"learner": "scratch", "max_parameters": -1}}, "max_parameters must be an integer >= 0"),
     ({"base": {"steps": 0}}, "steps must be an integer >= 1"),
     ({"samples": {"count": 2, "params": {"hyper.step_size": {"normal": [0, 1]}}}}, "must be one of"),
     ({"samples": {"count": 2, "params": {"hyper.step_size": {"uniform": [0.8, 0.2]}}}}, "low <= high"),
@@ -169,6 +171,16 @@ def test_a_named_design_learns_at_its_recipes_ranks_and_is_evaluated_on_the_name
                                                  "collision_rate": result.collision_rate,
                                                  "timeout_rate": result.timeout_rate}
     assert sum(result.eval_worlds["corridor"].values()) == pytest.approx(1.0)
+
+
+def test_a_scratch_trial_inserts_sets_within_its_budget_and_a_default_trial_keeps_its_id() -> None:
+    assert {"refine_every_episodes", "max_parameters"}.isdisjoint(Trial(learner="scratch").parameters())
+    refined = run_trial(Trial(steps=1500, eval_episodes=2, seed=0, learner="scratch", layout="cluttered",
+                              refine_every_episodes=10))
+    assert 105_162 < refined.stored_parameters <= 500_000, "sets inserted (the default budget)"
+    held = run_trial(Trial(steps=1500, eval_episodes=2, seed=0, learner="scratch", layout="cluttered",
+                           refine_every_episodes=10, max_parameters=105_170))
+    assert held.stored_parameters == 105_162, "no set fits 8 more parameters"
 
 
 @pytest.mark.parametrize("results", ["peers", "dqn_tuning"])
