@@ -10,6 +10,7 @@ A sweep specification (YAML or a mapping) names the parameters of every trial::
 
     base: {steps: 20000, eval_episodes: 100}      # the parameters every trial shares
     grid: {learner: [full, reduced], obstacles: [6, 8]}   # every combination ...
+    points: [{ranks: [2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 6]}, {obstacles: 10}]   # ... and/or points named one by one ...
     samples:                                      # ... and/or random draws, seeded
       count: 4
       seed: 0
@@ -81,7 +82,7 @@ CURVE_POINTS = 50
 TRIAL_CURVE_EVERY = 5
 """Episodes between a fuzzy learner's training-curve points in a trial (finer than the in-process default
 :data:`~fuzzy_q_ros.navigation.defaults.CURVE_EVERY`, so that short trials too have a curve)."""
-SPEC_KEYS = {"base", "grid", "samples", "seeds"}
+SPEC_KEYS = {"base", "grid", "points", "samples", "seeds"}
 MAX_TRIALS = 10_000
 """Trials a sweep specification may expand to, counted before anything is expanded: months of a two-worker sweep
 at the default budget; a spec beyond it (a 10-value grid of 12 parameters is 10^12 points) is refused, naming the
@@ -332,20 +333,23 @@ def expand(spec: Mapping[str, Any]) -> list[Trial]:
     for name, values in grid.items():
         if not isinstance(values, Sequence) or isinstance(values, str) or not values:
             raise FuzzyQError(f"grid.{name} must be a non-empty list of values")
+    named = spec.get("points") or []
+    if isinstance(named, str) or not isinstance(named, Sequence) or not all(isinstance(p, Mapping) for p in named):
+        raise FuzzyQError("points must be a list of mappings of trial parameters")
     samples = _mapping(spec, "samples")
     seeds = spec.get("seeds", [base.get("seed", 0)])
     if not isinstance(seeds, Sequence) or isinstance(seeds, str) or not seeds:
         raise FuzzyQError("seeds must be a non-empty list of training seeds")
     if samples:
         _integer("samples.count", samples.get("count"), 1)
-    grid_points = math.prod(len(values) for values in grid.values())
-    count = ((grid_points if grid else 0) + samples["count"] if samples else grid_points) * len(seeds)
+    grid_points = math.prod(len(values) for values in grid.values()) if grid or not (named or samples) else 0
+    count = (grid_points + len(named) + (samples["count"] if samples else 0)) * len(seeds)
     if count > MAX_TRIALS:
         raise FuzzyQError(f"the specification expands to {count:,} trials, more than the {MAX_TRIALS:,} a sweep "
                           "runs; split it or narrow the grid, samples or seeds")
     points = [dict(zip(grid, combination, strict=True)) for combination in itertools.product(*grid.values())]
-    if samples:
-        points = (points if grid else []) + _samples(samples)
+    points = (points if grid_points else []) + [dict(point) for point in named] + (_samples(samples) if samples
+                                                                                   else [])
     trials: dict[str, Trial] = {}
     for point, seed in itertools.product(points, seeds):
         trial = _trial({**base, **point, "seed": seed})

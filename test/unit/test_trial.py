@@ -26,6 +26,20 @@ def test_grid_times_seeds_with_every_parameter_kind() -> None:
                for t in trials)
 
 
+def test_points_are_named_one_by_one_beside_the_grid() -> None:
+    """``points``: trials given one by one (each over ``base``), after the grid's, before the samples, each with every
+    seed; without a grid only the points (not the base alone)."""
+    spec = {"base": {"steps": 100}, "grid": {"obstacles": [6, 8]}, "seeds": [0, 1],
+            "points": [{"obstacles": 10, "ranks": [2] * 10 + [4]}, {"layout": "corridor"}]}
+    trials = expand(spec)
+    assert [(t.obstacles, t.layout, t.ranks[-1], t.seed) for t in trials] == [
+        (6, "random", 6, 0), (6, "random", 6, 1), (8, "random", 6, 0), (8, "random", 6, 1),
+        (10, "random", 4, 0), (10, "random", 4, 1), (6, "corridor", 6, 0), (6, "corridor", 6, 1)]
+    assert [t.layout for t in expand({"points": [{"layout": "cluttered"}]})] == ["cluttered"]
+    with pytest.raises(FuzzyQError, match="points must be a list of mappings"):
+        expand({"points": ["corridor"]})
+
+
 def test_samples_are_seeded_and_inside_their_distributions() -> None:
     spec = {"samples": {"count": 20, "seed": 3, "params": {
         "hyper.step_size": {"uniform": [0.2, 0.8]}, "hyper.epsilon_start": {"log_uniform": [0.05, 0.5]},
