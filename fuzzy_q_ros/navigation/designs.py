@@ -10,7 +10,12 @@ would not fit in memory (paper §4), learned only in the reduced form (:mod:`fuz
 * ``memory``: the default design with the episode's memory (:class:`~fuzzy_q_ros.navigation.state.StateDesign`
   ``progress`` and ``side``): the progress deficit δ = d − d_best and the follow side σ, the variables of the Bug
   family's leave condition, as two more modes: 3^8·4·5·3·3 state rules × 16 headings ≈ 18.9 M consequents, learned
-  in the reduced form at rank 2 on each new mode. The reasons, measured, are in docs/decisions/0025-memory-inputs.md.
+  in the reduced form at full rank 3 on each new mode (944,988 parameters).
+* ``progress``: the default design with the progress deficit alone, 3^8·4·5·3 × 16 ≈ 6.3 M consequents, rank 3 on it
+  in the reduced form (315,123 parameters): the best of the measured variants.
+
+The reasons for both, measured, are in docs/decisions/0025-memory-inputs.md: at rank 2 the new modes' polynomial
+bases tie the value at deficit 0 or with no side to the others', and learning got worse.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ DESIGNS: dict[str, StateDesign] = {
         actions=32,
     ),
     "memory": StateDesign(progress=True, side=True),
+    "progress": StateDesign(progress=True),
 }
 """The named designs; ``default`` first."""
 DESIGN_NAMES = tuple(DESIGNS)
@@ -98,9 +104,12 @@ RECIPES: dict[str, ScratchRecipe] = {
     "dense": ScratchRecipe(ranks=DEFAULT_RANKS, growth_threshold=None, max_parameters=None, residual_sketch=0,
                            step_size=0.3, step_size_schedule="visits", step_size_exponent=0.4,
                            step_size_horizon=50_000, steps=600_000, coarse="default"),
-    "memory": ScratchRecipe(ranks=(*DEFAULT_RANKS[:-1], 2, 2, DEFAULT_RANKS[-1]), growth_threshold=None,
+    "memory": ScratchRecipe(ranks=(*DEFAULT_RANKS[:-1], 3, 3, DEFAULT_RANKS[-1]), growth_threshold=None,
                             max_parameters=None, residual_sketch=0, step_size=0.3, step_size_schedule="visits",
                             step_size_exponent=0.4, step_size_horizon=50_000, steps=300_000),
+    "progress": ScratchRecipe(ranks=(*DEFAULT_RANKS[:-1], 3, DEFAULT_RANKS[-1]), growth_threshold=None,
+                              max_parameters=None, residual_sketch=0, step_size=0.3, step_size_schedule="visits",
+                              step_size_exponent=0.4, step_size_horizon=50_000, steps=300_000),
 }
 """The recipe of each named design."""
 

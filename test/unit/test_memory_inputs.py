@@ -63,8 +63,8 @@ def test_a_hand_computed_episode() -> None:
 
 
 def test_the_modes_and_their_order() -> None:
-    """Sectors, goal distance, memory heading, δ, σ; each of progress and side on its own; the named design's
-    recipe holds rank 2 on each new mode."""
+    """Sectors, goal distance, memory heading, δ, σ; each of progress and side on its own; the named designs'
+    recipes hold the new modes at full rank; the progress design's partitions are recognised as it."""
     assert MEMORY.n_dimensions == 12
     assert [p.size for p in MEMORY.partitions()] == [3] * 8 + [4, 5, 3, 3]
     assert MEMORY.partitions()[-2] == RuspiniPartition(MEMORY.progress_centres)
@@ -75,7 +75,11 @@ def test_the_modes_and_their_order() -> None:
     assert builder.state_of(CLEAR, 0.0, 2.0)[-1] == 0.0
     builder.command(LEFT, 0.0)
     assert builder.state_of(CLEAR, 0.0, 2.5)[-1] == pytest.approx(0.5)
-    assert RECIPES["memory"].ranks[-3:] == (2, 2, 6)
+    assert RECIPES["memory"].ranks[-3:] == (3, 3, 6) and RECIPES["progress"].ranks[-2:] == (3, 6)
+    progress = DESIGNS["progress"]
+    assert progress == StateDesign(progress=True) and progress.n_dimensions == 11
+    assert design_of(ReducedValueFunction.from_scratch(progress.partitions(), RuspiniPartition(progress.action_angles),
+                                                       RECIPES["progress"].ranks)) == progress
     with pytest.raises(FuzzyQError, match=r"StateDesign\.side must be a bool"):
         StateDesign(side=1)
     with pytest.raises(FuzzyQError, match=r"StateDesign\.progress_centres"):

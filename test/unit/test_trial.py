@@ -165,19 +165,19 @@ def test_a_held_out_curve_is_measured_when_asked_and_changes_no_other_trial() ->
 
 def test_a_named_design_learns_at_its_recipes_ranks_and_is_evaluated_on_the_named_worlds() -> None:
     """``design_name`` and ``eval_worlds`` stay out of a default trial's parameters (its id is kept); a scratch
-    trial of the memory design learns at that design's recipe ranks; a named world is evaluated as the trial's own
+    trial of the progress design learns at that design's recipe ranks; a named world is evaluated as the trial's own
     layout is, on the same worlds (the trial's layout is that world: the same rates)."""
     from fuzzy_q_ros.navigation.defaults import DEFAULT_RANKS
     from fuzzy_q_ros.navigation.designs import DESIGNS, RECIPES
 
     assert Trial().ranks == DEFAULT_RANKS
     assert {"design_name", "eval_worlds"}.isdisjoint(Trial().parameters())
-    trial = Trial(steps=300, eval_episodes=8, eval_seed=9_000_000, seed=1, learner="scratch", design_name="memory",
+    trial = Trial(steps=300, eval_episodes=8, eval_seed=9_000_000, seed=1, learner="scratch", design_name="progress",
                   obstacles=10, eval_worlds=("obstacles10", "corridor"))
-    assert trial.ranks == RECIPES["memory"].ranks and trial.state_design() == DESIGNS["memory"]
+    assert trial.ranks == RECIPES["progress"].ranks and trial.state_design() == DESIGNS["progress"]
     assert trial.parameters()["eval_worlds"] == ["obstacles10", "corridor"]
     result = run_trial(trial)
-    sizes = [partition.size for partition in DESIGNS["memory"].partitions()] + [16]
+    sizes = [partition.size for partition in DESIGNS["progress"].partitions()] + [16]
     assert result.stored_parameters == math.prod(trial.ranks) + sum(
         size * rank for size, rank in zip(sizes, trial.ranks, strict=True))
     assert set(result.eval_worlds) == {"obstacles10", "corridor"}

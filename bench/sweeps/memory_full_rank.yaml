@@ -1,0 +1,7 @@
+# The memory design with the progress deficit and the follow side at full rank 3, on the protocol of
+# memory_baseline.yaml (docs/decisions/0025-memory-inputs.md).
+# Run: fuzzy_q sweep bench/sweeps/memory_full_rank.yaml --out bench/results/memory_inputs --workers 1
+base: {learner: scratch, design_name: memory, ranks: [3, 3, 3, 2, 2, 2, 3, 3, 3, 3, 3, 3, 6], steps: 300000,
+       eval_episodes: 500, eval_seed: 9000000, eval_worlds: [random6, obstacles10, cluttered, corridor]}
+grid: {layout: [mixed, random]}
+seeds: [0, 1]
