@@ -94,7 +94,7 @@ class StepPath:
         cx, cy = x - radius * math.sin(yaw), y + radius * math.cos(yaw)
         offset = math.atan2(py - cy, px - cx) - math.atan2(y - cy, x - cx)
         if abs(sweep) >= 2.0 * math.pi or (offset * math.copysign(1.0, sweep)) % (2.0 * math.pi) <= abs(sweep):
-            return abs(math.hypot(px - cx, py - cy) - abs(radius))
+            return _circle_distance((px - x, py - y), (cx - x, cy - y), abs(radius))
         return min(math.hypot(px - x, py - y), math.hypot(px - end.x, py - end.y))
 
     def _displacement(self) -> tuple[float, float]:
@@ -103,6 +103,15 @@ class StepPath:
         yaw, (vx, vy, _, _) = self.start.yaw, self.twist
         c, s = math.cos(yaw), math.sin(yaw)
         return (c * vx - s * vy) * self.duration, (s * vx + c * vy) * self.duration
+
+
+def _circle_distance(point: tuple[float, float], centre: tuple[float, float], radius: float) -> float:
+    """Distance from ``point`` to the circle of ``radius`` about ``centre`` passing through the origin (both relative
+    to a point of the circle, m): | |p − c| − r | as (|p|² − 2 p·c) / (|p − c| + r), which keeps its digits when r is
+    large against |p| (a nearly straight arc), where the difference of the two lengths would cancel."""
+    (px, py), (cx, cy) = point, centre
+    denominator = math.hypot(px - cx, py - cy) + radius
+    return 0.0 if denominator == 0.0 else abs(px * px + py * py - 2.0 * (px * cx + py * cy)) / denominator
 
 
 def _segment_distance(start: tuple[float, float], delta: tuple[float, float], point: tuple[float, float]) -> float:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from fuzzy_q_ros.errors import FuzzyQError
@@ -66,13 +66,14 @@ def test_the_arc_is_the_integral_of_driving_along_the_heading(start: PlanarPose,
 @settings(max_examples=100, deadline=None)
 @given(poses, speeds, rates | st.floats(-1e-6, 1e-6), st.floats(0.05, 1.0),
        st.tuples(st.floats(-4.0, 4.0), st.floats(-4.0, 4.0)))
+@example(PlanarPose(0.0, 3.0, 3.0), 3.0, 1.491873530106822e-07, 1.0, (0.0, 3.0))
 def test_distance_to_the_path_is_the_least_over_its_points(start: PlanarPose, v: float, w: float, duration: float,
                                                            point: tuple[float, float]) -> None:
     path = unicycle(start, v, w, duration)
     samples = [path.at(f) for f in np.linspace(0.0, 1.0, 2001)]
     sampled = min(math.hypot(point[0] - p.x, point[1] - p.y) for p in samples)
     step = path.length / 2000
-    assert sampled - step <= path.distance_to(*point) <= sampled + 1e-9
+    assert sampled - step - 1e-12 <= path.distance_to(*point) <= sampled + 1e-9
 
 
 def test_omni_commands_keep_their_direction() -> None:
