@@ -32,7 +32,7 @@ import numpy as np
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.reduction.reduced_rule_base import ReducedRuleBase
-from fuzzy_q_ros.reduction.tensor import mode_gram, mode_product, multi_mode_product, orthonormalise
+from fuzzy_q_ros.reduction.tensor import mode_gram, mode_grams, mode_product, multi_mode_product, orthonormalise
 
 ZERO_RTOL = 1e-12
 """Exact reduction discards a singular value when it is at most ``ZERO_RTOL · ‖B‖_F`` (Definition 1's "zero").
@@ -48,17 +48,18 @@ largest (σ ≥ 0.01·σ_max: the eigenvalue's absolute error of a few eps·σ_m
 below it, σ is recomputed from the projection of the unfolding."""
 
 
-def mode_basis(tensor: np.ndarray, mode: int) -> tuple[np.ndarray, np.ndarray]:
+def mode_basis(tensor: np.ndarray, mode: int, gram: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """All left singular vectors (I_n, I_n) and singular values (I_n,) of B_(n), descending.
 
-    The vectors are the eigenvectors of the Gram matrix B_(n) B_(n)ᵀ (:func:`mode_gram`, one pass over B). A value
+    The vectors are the eigenvectors of the Gram matrix B_(n) B_(n)ᵀ (``gram``, else :func:`mode_gram`: one pass
+    over B; :func:`hosvd` passes those of :func:`~fuzzy_q_ros.reduction.tensor.mode_grams`). A value
     whose eigenvalue is at least ``EIGENVALUE_FLOOR`` of the largest is its square root. The eigenvectors of the
     smaller ones span the right subspace but mix within it at eps·σ_max² / gap, so B is projected on that subspace
     (B ×_n V_sᵀ, a tensor k/I_n the size of B) and the same decomposition of the projection, now relative to its own
     largest value, gives their vectors and values (see the module notes); the recursion ends because the largest
     value of each projection is never small. Each vector's largest entry is made positive.
     """
-    eigenvalues, vectors = np.linalg.eigh(mode_gram(tensor, mode))
+    eigenvalues, vectors = np.linalg.eigh(mode_gram(tensor, mode) if gram is None else gram)
     eigenvalues, vectors = eigenvalues[::-1], vectors[:, ::-1]
     values = np.sqrt(np.maximum(eigenvalues, 0.0))
     small = eigenvalues < EIGENVALUE_FLOOR * max(float(eigenvalues[0]), 0.0)
@@ -103,7 +104,7 @@ def hosvd(
     tensor = _validated_tensor(tensor)
     if ranks is not None and tol is not None:
         raise FuzzyQError("give either ranks or tol, not both")
-    decompositions = [mode_basis(tensor, mode) for mode in range(tensor.ndim)]
+    decompositions = [mode_basis(tensor, mode, gram) for mode, gram in enumerate(mode_grams(tensor))]
     values = tuple(values for _, values in decompositions)
     norm = float(np.linalg.norm(tensor))
     if ranks is not None:

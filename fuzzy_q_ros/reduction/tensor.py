@@ -56,9 +56,75 @@ def mode_gram(tensor: np.ndarray, mode: int) -> np.ndarray:
     gram = np.zeros((size, size))
     for start in range(0, before, per_block):
         chunk = blocks[start : start + per_block]
-        wide = chunk[0] if chunk.shape[0] == 1 else np.moveaxis(chunk, 1, 0).reshape(size, -1)
-        gram += wide @ wide.T
+        gram += _row_gram(chunk[0] if chunk.shape[0] == 1 else np.moveaxis(chunk, 1, 0).reshape(size, -1))
     return gram
+
+
+SMALL_GRAM_ROWS = 5
+"""Up to this many rows, :func:`_row_gram` takes the dot products of the rows one by one."""
+
+
+def _row_gram(wide: np.ndarray) -> np.ndarray:
+    """``wide @ wide.T`` of a C-contiguous (n, K) matrix; for n ≤ :data:`SMALL_GRAM_ROWS` from its n(n+1)/2 row dot
+    products (numpy's own single-threaded inner loop), which a BLAS matrix product with so few rows is two to four
+    times slower than."""
+    n = wide.shape[0]
+    if n > SMALL_GRAM_ROWS:
+        return wide @ wide.T
+    gram = np.empty((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            gram[i, j] = gram[j, i] = np.einsum("k,k->", wide[i], wide[j])
+    return gram
+
+
+GRAM_GROUP_ROWS = 32
+"""The largest joint size of the leading (or trailing) modes whose Gram matrices :func:`mode_grams` takes from one
+Gram matrix of their joint unfolding (a product of that many rows costs about that many passes' arithmetic, but one
+pass over B and one BLAS call, which wins for the small modes of a rule base)."""
+
+
+def mode_grams(tensor: np.ndarray) -> list[np.ndarray]:
+    """The Gram matrices B_(n) B_(n)ᵀ of every mode, ``[(I_n, I_n)]``.
+
+    The leading modes 1…m whose sizes multiply to at most :data:`GRAM_GROUP_ROWS` are unfolded together, B as an
+    (I_1⋯I_m, rest) matrix W, and each of their Gram matrices is a partial trace of W Wᵀ over the other modes of
+    the group; the trailing modes likewise from Wᵀ W; every other mode by :func:`mode_gram`.
+    """
+    tensor = np.ascontiguousarray(tensor)
+    shape = tensor.shape
+    order = len(shape)
+    lead = _group_length(shape)
+    trail = min(_group_length(shape[::-1]), order - lead)
+    grams: list[np.ndarray | None] = [None] * order
+    if lead >= 2:
+        rows = tensor.reshape(math.prod(shape[:lead]), -1)
+        grams[:lead] = _partial_traces(_row_gram(rows), shape[:lead])
+    if trail >= 2:
+        columns = tensor.reshape(-1, math.prod(shape[order - trail :]))
+        grams[order - trail :] = _partial_traces(columns.T @ columns, shape[order - trail :])
+    return [mode_gram(tensor, mode) if gram is None else gram for mode, gram in enumerate(grams)]
+
+
+def _group_length(sizes: Sequence[int]) -> int:
+    """How many leading ``sizes`` multiply to at most :data:`GRAM_GROUP_ROWS`."""
+    length, product = 0, 1
+    for size in sizes:
+        product *= size
+        if product > GRAM_GROUP_ROWS:
+            break
+        length += 1
+    return length
+
+
+def _partial_traces(joint: np.ndarray, sizes: Sequence[int]) -> list[np.ndarray]:
+    """From the Gram matrix (∏ sizes, ∏ sizes) of a group of modes, each mode's own Gram matrix: the trace over the
+    others (``einsum('abcAbc->aA')`` for the first of three)."""
+    m = len(sizes)
+    blocks = joint.reshape(*sizes, *sizes)
+    rows, columns = "abcdefghijklm"[:m], "nopqrstuvwxyz"[:m]
+    return [np.einsum(f"{rows}{rows[:k]}{columns[k]}{rows[k + 1:]}->{rows[k]}{columns[k]}", blocks)
+            for k in range(m)]
 
 
 def mode_product(tensor: np.ndarray, matrix: np.ndarray, mode: int) -> np.ndarray:

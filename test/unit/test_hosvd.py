@@ -14,7 +14,7 @@ from tensorly.decomposition import tucker
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.reduction.hosvd import ZERO_RTOL, hosvd, ranks_for_tolerance, reduce_factored
-from fuzzy_q_ros.reduction.tensor import GRAM_BLOCK_ELEMENTS, mode_gram, multi_mode_product, unfold
+from fuzzy_q_ros.reduction.tensor import GRAM_BLOCK_ELEMENTS, mode_gram, mode_grams, multi_mode_product, unfold
 
 
 def low_rank_tensor(rng: np.random.Generator, shape: tuple[int, ...], ranks: tuple[int, ...]) -> np.ndarray:
@@ -77,6 +77,17 @@ def test_mode_gram_is_the_gram_matrix_of_the_unfolding(seed: int, shape: list[in
     mode = data.draw(st.integers(0, len(shape) - 1))
     wide = unfold(tensor, mode)
     np.testing.assert_allclose(mode_gram(tensor, mode), wide @ wide.T, rtol=1e-12, atol=1e-12 * np.sum(tensor**2))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.lists(st.integers(1, 6), min_size=1, max_size=7))
+def test_mode_grams_of_grouped_modes_are_those_of_each_unfolding(seed: int, shape: list[int]) -> None:
+    tensor = np.random.default_rng(seed).standard_normal(shape)
+    grams = mode_grams(tensor)
+    assert len(grams) == len(shape)
+    for mode, gram in enumerate(grams):
+        wide = unfold(tensor, mode)
+        np.testing.assert_allclose(gram, wide @ wide.T, rtol=1e-12, atol=1e-12 * np.sum(tensor**2))
 
 
 def test_mode_gram_sums_every_block_of_a_tensor_larger_than_one_block() -> None:
