@@ -197,7 +197,7 @@ def test_a_scratch_trial_inserts_sets_within_its_budget_and_a_default_trial_keep
     assert held.stored_parameters == 105_162, "no set fits 8 more parameters"
 
 
-@pytest.mark.parametrize("results", ["peers", "dqn_tuning"])
+@pytest.mark.parametrize("results", ["peers", "dqn_tuning", "memory_inputs"])
 def test_every_committed_trial_is_still_a_valid_trial_with_its_identifier(results: str) -> None:
     """A new check on the parameters must not strand finished trials: each committed row builds again, same id."""
     from fuzzy_q_ros.benchmarks.peers import RESULTS
