@@ -128,6 +128,12 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "distance_centres": "Ruspini centres of the goal distance (m); the first two bracket the 0.3 m goal radius",
         "memory": "previous motion heading relative to the goal bearing as the last state dimension",
         "memory_centres": "Ruspini centres of the memory dimension (rad)",
+        "progress": ("the progress deficit (goal distance minus the episode's smallest so far, m) as a state dimension "
+                     "after the memory"),
+        "progress_centres": "Ruspini centres of the progress deficit (m)",
+        "side": ("the follow side (+1 left, -1 right, 0 while no ground is lost; held until the deficit is 0 again) as "
+                 "the last state dimension"),
+        "side_centres": "Ruspini centres of the follow side",
         "actions": "number U of goal-relative headings -π + 2π·u/U (≥ 2)",
         "robot_radius": "subtracted from the ranges to give clearances (m)",
         "max_speed": "speed of every action (m/s)",
