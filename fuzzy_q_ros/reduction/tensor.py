@@ -106,10 +106,14 @@ def mode_grams(tensor: np.ndarray) -> list[np.ndarray]:
     return [mode_gram(tensor, mode) if gram is None else gram for mode, gram in enumerate(grams)]
 
 
+_ROW_SUBSCRIPTS, _COLUMN_SUBSCRIPTS = "abcdefghijklm", "nopqrstuvwxyz"
+"""The einsum subscripts of a group's row and column modes: a group has at most 13 modes (sizes 1 multiply to 1)."""
+
+
 def _group_length(sizes: Sequence[int]) -> int:
-    """How many leading ``sizes`` multiply to at most :data:`GRAM_GROUP_ROWS`."""
+    """How many leading ``sizes`` multiply to at most :data:`GRAM_GROUP_ROWS` (at most 13, the subscripts there are)."""
     length, product = 0, 1
-    for size in sizes:
+    for size in sizes[: len(_ROW_SUBSCRIPTS)]:
         product *= size
         if product > GRAM_GROUP_ROWS:
             break
@@ -122,7 +126,7 @@ def _partial_traces(joint: np.ndarray, sizes: Sequence[int]) -> list[np.ndarray]
     others (``einsum('abcAbc->aA')`` for the first of three)."""
     m = len(sizes)
     blocks = joint.reshape(*sizes, *sizes)
-    rows, columns = "abcdefghijklm"[:m], "nopqrstuvwxyz"[:m]
+    rows, columns = _ROW_SUBSCRIPTS[:m], _COLUMN_SUBSCRIPTS[:m]
     return [np.einsum(f"{rows}{rows[:k]}{columns[k]}{rows[k + 1:]}->{rows[k]}{columns[k]}", blocks)
             for k in range(m)]
 

@@ -90,6 +90,13 @@ def test_mode_grams_of_grouped_modes_are_those_of_each_unfolding(seed: int, shap
         np.testing.assert_allclose(gram, wide @ wide.T, rtol=1e-12, atol=1e-12 * np.sum(tensor**2))
 
 
+def test_mode_grams_take_any_number_of_singleton_modes() -> None:
+    tensor = np.random.default_rng(9).standard_normal((1,) * 15 + (3, 2) + (1,) * 14)
+    for mode, gram in enumerate(mode_grams(tensor)):
+        wide = unfold(tensor, mode)
+        np.testing.assert_allclose(gram, wide @ wide.T, rtol=1e-12)
+
+
 def test_mode_gram_sums_every_block_of_a_tensor_larger_than_one_block() -> None:
     tensor = np.random.default_rng(8).standard_normal((3 * GRAM_BLOCK_ELEMENTS // 40 + 7, 5, 8))
     wide = unfold(tensor, 1)
