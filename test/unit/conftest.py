@@ -1,13 +1,15 @@
 """The unit tier imports no rclpy: a session that collected only unit tests and finds rclpy imported names the
 offence (one of the modules collected needs the ros tier). ``trained_learner`` gives the checkpoint tests a learner
 with every field of a checkpoint set; ``bearings`` and ``sector_oracle`` give the state and driving tests one set of
-goal bearings and one loop oracle of the sector clearances."""
+goal bearings and one loop oracle of the sector clearances; ``core_grid`` gives the replay and multi-step tests one
+small grid on whose cores fuzzy Q-learning is tabular."""
 
 from __future__ import annotations
 
 import math
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -78,3 +80,34 @@ def sector_oracle(ranges: np.ndarray, angles: np.ndarray, bearing: float, sector
 def sector_oracle_fixture() -> Callable[[np.ndarray, np.ndarray, float, int, float], list[float]]:
     """:func:`sector_oracle`."""
     return sector_oracle
+
+
+@dataclass(frozen=True)
+class CoreGrid:
+    """Two state dimensions of 4 and 3 uneven Ruspini sets and 3 actions on [0, 1]: at the core of a cell
+    (:meth:`core`) a state fires that one rule, so fuzzy Q-learning over cores is tabular Q-learning over the 12
+    cells (the independent oracle of the replay and multi-step tests)."""
+
+    centres: tuple[tuple[float, ...], ...] = ((0.0, 0.3, 1.0, 1.2), (-1.0, 0.5, 2.0))
+    actions: int = 3
+
+    @property
+    def cells(self) -> int:
+        return math.prod(len(c) for c in self.centres)
+
+    def rule_base(self, rng: np.random.Generator | None = None) -> RuleBase:
+        """The grid's rule base, with standard normal consequents drawn from ``rng`` (zeros without one)."""
+        shape = (*(len(c) for c in self.centres), self.actions)
+        return RuleBase([RuspiniPartition(c) for c in self.centres], RuspiniPartition.uniform(0.0, 1.0, self.actions),
+                        None if rng is None else rng.normal(size=shape))
+
+    def core(self, cell: int) -> np.ndarray:
+        """The state (2,) at the cores of cell ``cell`` (row-major over the two dimensions)."""
+        index = np.unravel_index(cell, tuple(len(c) for c in self.centres))
+        return np.array([centres[i] for centres, i in zip(self.centres, index, strict=True)])
+
+
+@pytest.fixture(scope="session")
+def core_grid() -> CoreGrid:
+    """:class:`CoreGrid`."""
+    return CoreGrid()

@@ -5,6 +5,7 @@ episode terminated at s_T."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,6 @@ import pytest
 from fuzzy_q_ros.cli.commands.train import check_form, node_parameters
 from fuzzy_q_ros.cli.main import build_parser
 from fuzzy_q_ros.core.fuzzy_q_learning import FQLConfig, FuzzyQLearner
-from fuzzy_q_ros.core.rule_base import RuleBase
 from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 from fuzzy_q_ros.experiments.trial import Trial
@@ -21,20 +21,9 @@ from fuzzy_q_ros.navigation.lifecycle import build_learner, learner_options
 from fuzzy_q_ros.navigation.state import StateDesign
 from fuzzy_q_ros.reduced_learning.learning import ReducedValueFunction
 
-CENTRES = ([0.0, 0.3, 1.0, 1.2], [-1.0, 0.5, 2.0])
-CELLS, ACTIONS, GAMMA, ALPHA = 12, 3, 0.9, 0.3
+GAMMA, ALPHA = 0.9, 0.3
 Episode = tuple[list[int], list[int], list[float], str]
 """Cells s_0 … s_T, actions u_0 … u_{T-1}, rewards g_0 … g_{T-1}, and how it ended (terminated or truncated)."""
-
-
-def rule_base(rng: np.random.Generator) -> RuleBase:
-    partitions = [RuspiniPartition(c) for c in CENTRES]
-    return RuleBase(partitions, RuspiniPartition.uniform(0.0, 1.0, ACTIONS), rng.normal(size=(4, 3, ACTIONS)))
-
-
-def core(index: int) -> np.ndarray:
-    i, j = np.unravel_index(index, (4, 3))
-    return np.array([CENTRES[0][i], CENTRES[1][j]])
 
 
 def tabular_n_step(table: np.ndarray, episodes: list[Episode], n: int, exponent: float = 0.0) -> np.ndarray:
@@ -55,7 +44,7 @@ def tabular_n_step(table: np.ndarray, episodes: list[Episode], n: int, exponent:
     return table
 
 
-def run(learner: FuzzyQLearner, episodes: list[Episode], state=core) -> None:
+def run(learner: FuzzyQLearner, episodes: list[Episode], state: Callable[[int], np.ndarray]) -> None:
     for cells, actions, rewards, end in episodes:
         learner.start_episode()
         for t, (action, reward) in enumerate(zip(actions, rewards, strict=True)):
@@ -64,60 +53,62 @@ def run(learner: FuzzyQLearner, episodes: list[Episode], state=core) -> None:
                           terminated=last and end == "terminated", truncated=last and end == "truncated")
 
 
-def random_episodes(rng: np.random.Generator, lengths: list[int]) -> list[Episode]:
-    return [([int(c) for c in rng.integers(CELLS, size=length + 1)], [int(a) for a in rng.integers(ACTIONS,
+def random_episodes(rng: np.random.Generator, lengths: list[int], cells: int, actions: int) -> list[Episode]:
+    return [([int(c) for c in rng.integers(cells, size=length + 1)], [int(a) for a in rng.integers(actions,
              size=length)], [float(g) for g in rng.normal(size=length)], ("terminated", "truncated")[k % 2])
             for k, length in enumerate(lengths)]
 
 
 @pytest.mark.parametrize(("n", "schedule"), [(1, "constant"), (2, "constant"), (3, "visits"), (5, "constant"),
                                              (5, "visits"), (40, "constant")])
-def test_n_step_on_the_cores_is_tabular_n_step_q_learning(n: int, schedule: str) -> None:
+def test_n_step_on_the_cores_is_tabular_n_step_q_learning(n: int, schedule: str, core_grid) -> None:
     rng = np.random.default_rng(11)
-    base = rule_base(rng)
-    start = base.q.reshape(CELLS, ACTIONS).copy()
-    episodes = random_episodes(rng, [1, 2, 3, 4, 5, 7, 12, 30, 6, 1])
+    cells, actions = core_grid.cells, core_grid.actions
+    base = core_grid.rule_base(rng)
+    start = base.q.reshape(cells, actions).copy()
+    episodes = random_episodes(rng, [1, 2, 3, 4, 5, 7, 12, 30, 6, 1], cells, actions)
     exponent = 0.6 if schedule == "visits" else 0.0
     config = FQLConfig(step_size_schedule=schedule, step_size=ALPHA, step_size_exponent=exponent or 0.6,
                        discount=GAMMA, n_step=n)
     learner = FuzzyQLearner(base, config)
-    run(learner, episodes)
+    run(learner, episodes, core_grid.core)
     expected = tabular_n_step(start, episodes, n, exponent)
-    np.testing.assert_allclose(base.q.reshape(CELLS, ACTIONS), expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(base.q.reshape(cells, actions), expected, rtol=0, atol=1e-12)
     steps = sum(len(episode[1]) for episode in episodes)
     assert learner.global_step == steps and learner.episode == len(episodes) and not learner.pending
     assert base.visits.sum() == steps, "one visit per update"
 
 
-def test_a_hand_computed_episode_ending_inside_the_window() -> None:
+def test_a_hand_computed_episode_ending_inside_the_window(core_grid) -> None:
     """γ = 0.5, α = 1 (the update sets Q to its target), n = 3, three steps over cells 0, 1, 2 to cell 3, whose
     values are (4, 8, 0): rewards 1, 2, 3."""
     for end, expected in (("terminated", (1 + 0.5 * 2 + 0.25 * 3, 2 + 0.5 * 3, 3.0)),
                           ("truncated", (1 + 0.5 * 2 + 0.25 * 3 + 0.125 * 8, 2 + 0.5 * 3 + 0.25 * 8,
                                          3 + 0.5 * 8))):
-        base = RuleBase([RuspiniPartition(c) for c in CENTRES], RuspiniPartition.uniform(0.0, 1.0, ACTIONS))
-        base.q.reshape(CELLS, ACTIONS)[3] = (4.0, 8.0, 0.0)
+        base = core_grid.rule_base()
+        q = base.q.reshape(core_grid.cells, core_grid.actions)
+        q[3] = (4.0, 8.0, 0.0)
         learner = FuzzyQLearner(base, FQLConfig(step_size_schedule="constant", step_size=1.0, discount=0.5,
                                                 n_step=3))
+        core = core_grid.core
         first = learner.learn(core(0), 0, 1.0, core(1), terminated=False)
         second = learner.learn(core(1), 1, 2.0, core(2), terminated=False)
         assert first == second == 0.0 and np.count_nonzero(base.q) == 2, "nothing updated before the window fills"
         learner.learn(core(2), 2, 3.0, core(3), terminated=end == "terminated", truncated=end == "truncated")
-        q = base.q.reshape(CELLS, ACTIONS)
         assert (q[0, 0], q[1, 1], q[2, 2]) == pytest.approx(expected, abs=1e-12)
 
 
-def test_an_interrupted_episode_leaves_its_waiting_updates_out() -> None:
+def test_an_interrupted_episode_leaves_its_waiting_updates_out(core_grid) -> None:
     rng = np.random.default_rng(4)
-    interrupted, base = rule_base(np.random.default_rng(1)), rule_base(np.random.default_rng(1))
+    interrupted, base = core_grid.rule_base(np.random.default_rng(1)), core_grid.rule_base(np.random.default_rng(1))
     config = FQLConfig(step_size_schedule="constant", step_size=ALPHA, discount=GAMMA, n_step=4)
     learner, reference = FuzzyQLearner(interrupted, config), FuzzyQLearner(base, config)
     for step in range(3):
-        learner.learn(core(step), 0, 1.0, core(step + 1), terminated=False)
+        learner.learn(core_grid.core(step), 0, 1.0, core_grid.core(step + 1), terminated=False)
     assert len(learner.pending) == 3
-    episodes = random_episodes(rng, [6, 3])
-    run(learner, episodes)
-    run(reference, episodes)
+    episodes = random_episodes(rng, [6, 3], core_grid.cells, core_grid.actions)
+    run(learner, episodes, core_grid.core)
+    run(reference, episodes, core_grid.core)
     np.testing.assert_array_equal(interrupted.q, base.q)
 
 

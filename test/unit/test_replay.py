@@ -9,22 +9,9 @@ import pytest
 
 from fuzzy_q_ros.core.fuzzy_q_learning import REPLAY_STREAM, FQLConfig, FuzzyQLearner
 from fuzzy_q_ros.core.replay import ReplayBuffer
-from fuzzy_q_ros.core.rule_base import RuleBase
-from fuzzy_q_ros.core.ruspini import RuspiniPartition
 from fuzzy_q_ros.errors import FuzzyQError
 
-CENTRES = ([0.0, 0.3, 1.0, 1.2], [-1.0, 0.5, 2.0])
-CELLS, ACTIONS, GAMMA, ALPHA = 12, 3, 0.9, 0.3
-
-
-def rule_base(rng: np.random.Generator) -> RuleBase:
-    partitions = [RuspiniPartition(c) for c in CENTRES]
-    return RuleBase(partitions, RuspiniPartition.uniform(0.0, 1.0, ACTIONS), rng.normal(size=(4, 3, ACTIONS)))
-
-
-def core(index: int) -> np.ndarray:
-    i, j = np.unravel_index(index, (4, 3))
-    return np.array([CENTRES[0][i], CENTRES[1][j]])
+GAMMA, ALPHA = 0.9, 0.3
 
 
 def tabular_with_replay(table: np.ndarray, transitions: list[tuple[int, int, float, int, bool]], ratio: int,
@@ -53,30 +40,31 @@ def tabular_with_replay(table: np.ndarray, transitions: list[tuple[int, int, flo
 
 
 @pytest.mark.parametrize(("ratio", "capacity"), [(1, 1000), (4, 1000), (3, 5)])
-def test_replay_on_the_cores_is_tabular_q_learning_with_replay(ratio: int, capacity: int) -> None:
+def test_replay_on_the_cores_is_tabular_q_learning_with_replay(ratio: int, capacity: int, core_grid) -> None:
     rng = np.random.default_rng(7)
-    base = rule_base(rng)
-    start = base.q.reshape(CELLS, ACTIONS).copy()
-    transitions = [(int(rng.integers(CELLS)), int(rng.integers(ACTIONS)), float(rng.normal()), int(rng.integers(CELLS)),
+    cells, actions = core_grid.cells, core_grid.actions
+    base = core_grid.rule_base(rng)
+    start = base.q.reshape(cells, actions).copy()
+    transitions = [(int(rng.integers(cells)), int(rng.integers(actions)), float(rng.normal()), int(rng.integers(cells)),
                     bool(rng.random() < 0.2)) for _ in range(60)]
     config = FQLConfig(step_size_schedule="constant", step_size=ALPHA, discount=GAMMA, seed=5, replay_ratio=ratio,
                        replay_capacity=capacity)
     learner = FuzzyQLearner(base, config)
     for i, action, reward, j, terminated in transitions:
-        learner.learn(core(i), action, reward, core(j), terminated=terminated)
+        learner.learn(core_grid.core(i), action, reward, core_grid.core(j), terminated=terminated)
     expected = tabular_with_replay(start, transitions, ratio, capacity, seed=5)
-    np.testing.assert_allclose(base.q.reshape(CELLS, ACTIONS), expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(base.q.reshape(cells, actions), expected, rtol=0, atol=1e-12)
     assert learner.global_step == len(transitions), "replays are not learning steps"
     assert learner.replay_buffer is not None and learner.replay_buffer.size == min(capacity, len(transitions))
 
 
-def test_replays_count_no_visits_and_no_replay_changes_nothing() -> None:
+def test_replays_count_no_visits_and_no_replay_changes_nothing(core_grid) -> None:
     rng = np.random.default_rng(3)
-    transitions = [(rng.random(2) * 2 - 1, int(rng.integers(ACTIONS)), float(rng.normal()), rng.random(2) * 2 - 1)
-                   for _ in range(40)]
+    transitions = [(rng.random(2) * 2 - 1, int(rng.integers(core_grid.actions)), float(rng.normal()),
+                    rng.random(2) * 2 - 1) for _ in range(40)]
     bases = {}
     for ratio in (0, 4):
-        base = rule_base(np.random.default_rng(1))
+        base = core_grid.rule_base(np.random.default_rng(1))
         learner = FuzzyQLearner(base, FQLConfig(seed=2, replay_ratio=ratio))
         for state, action, reward, next_state in transitions:
             learner.learn(state, action, reward, next_state, terminated=False)
@@ -84,23 +72,23 @@ def test_replays_count_no_visits_and_no_replay_changes_nothing() -> None:
         assert (learner.replay_buffer is None) == (ratio == 0)
     np.testing.assert_array_equal(bases[4].visits, bases[0].visits)
     assert not np.array_equal(bases[4].q, bases[0].q), "the replays learned something"
-    plain = rule_base(np.random.default_rng(1))
+    plain = core_grid.rule_base(np.random.default_rng(1))
     reference = FuzzyQLearner(plain, FQLConfig(seed=2))
     for state, action, reward, next_state in transitions:
         reference.learn(state, action, reward, next_state, terminated=False)
     np.testing.assert_array_equal(plain.q, bases[0].q)
 
 
-def test_replay_leaves_the_exploration_draws_unchanged() -> None:
-    base = rule_base(np.random.default_rng(1))
+def test_replay_leaves_the_exploration_draws_unchanged(core_grid) -> None:
+    base = core_grid.rule_base(np.random.default_rng(1))
     with_replay = FuzzyQLearner(base, FQLConfig(seed=4, replay_ratio=2, epsilon_start=1.0, epsilon_end=1.0))
-    without = FuzzyQLearner(rule_base(np.random.default_rng(1)), FQLConfig(seed=4, epsilon_start=1.0,
-                                                                          epsilon_end=1.0))
+    without = FuzzyQLearner(core_grid.rule_base(np.random.default_rng(1)), FQLConfig(seed=4, epsilon_start=1.0,
+                                                                                    epsilon_end=1.0))
     for step in range(20):
-        state = core(step % CELLS)
+        state = core_grid.core(step % core_grid.cells)
         assert with_replay.act(state) == without.act(state)
         for learner in (with_replay, without):
-            learner.learn(state, 0, 1.0, core((step + 1) % CELLS), terminated=False)
+            learner.learn(state, 0, 1.0, core_grid.core((step + 1) % core_grid.cells), terminated=False)
 
 
 def test_ring_buffer_keeps_the_newest_and_refuses_bad_sizes() -> None:
