@@ -201,7 +201,8 @@ class ModeAdapter:
         budget = A.shape[self.mode] if max_growth is None else max_growth
         grown = self._grow(A, projected, band, fit, budget) if grow_rank else 0
         accepted = np.flatnonzero(fit.violation == 0.0)
-        low, high = _slice_extremes(fit.error, self.mode)
+        if grown:
+            low, high = _slice_extremes(fit.error, self.mode)
         slice_errors = np.maximum(high, -low)
         rejected = tuple(
             RejectedSlice(int(i), float(slice_errors[i]), float(fit.violation[i]))
